@@ -1,0 +1,31 @@
+# gpim_jax — `make train` creates .venv (jax[cpu] and the rest) on first use, then trains.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+ENV    ?= nav2d
+ARGS   ?=
+
+.PHONY: install train test evaluate clean-venv
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[cpu,dev]"
+	touch $@
+
+install: $(VENV)/.installed
+
+## train the CPU default of ENV (default nav2d); RUN_DIR=... to choose the run directory
+train: install
+	$(PY) -m gpim_jax train --env $(ENV) $(if $(RUN_DIR),--run-dir $(RUN_DIR)) $(ARGS)
+
+## the test suite (CPU, jitted, <= 10 min)
+test: install
+	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900
+
+## evaluate RUN_DIR on GOALS (.npy of goal states)
+evaluate: install
+	$(PY) -m gpim_jax evaluate --run-dir $(RUN_DIR) --goals $(GOALS)
+
+clean-venv:
+	rm -rf $(VENV)

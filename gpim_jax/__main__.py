@@ -1,0 +1,106 @@
+"""Command line: ``python -m gpim_jax {train,evaluate} ...`` (tyro).
+
+    python -m gpim_jax train --env nav2d --run-dir runs/x [--num-skills 64 --sac.lr 3e-4 ...]
+    python -m gpim_jax train --run-dir runs/x --resume [--total-env-steps ...]
+    python -m gpim_jax evaluate --run-dir runs/x --goals goals.npy
+
+``train``'s defaults are the preset of the env named by ``--env`` (or, with ``--resume``, the run's
+saved config); every other flag overrides one field. Errors in the input are one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import tyro
+
+from gpim_jax.config import GPIMConfig, preset
+
+
+@dataclasses.dataclass
+class TrainArgs:
+    """Train GPIM (both policies and q_φ) and write a run directory."""
+
+    run_dir: Optional[str] = None  # default: runs/<env>-<date>-<time>
+    resume: bool = False  # continue the run in --run-dir from its latest checkpoint
+    config: Annotated[GPIMConfig, tyro.conf.arg(name="")] = GPIMConfig()
+
+
+@dataclasses.dataclass
+class EvaluateArgs:
+    """Evaluate π_θ of a run on goal states from a .npy file; the last stdout line is JSON."""
+
+    run_dir: str
+    goals: str  # .npy of goal states: [N, d] (final-state goals) or [N, T, d] (trajectory goals)
+    seed: int = 0  # initial-state noise of π_θ's rollouts
+
+
+def _peek(argv: list[str], flag: str) -> Optional[str]:
+    for i, a in enumerate(argv):
+        if a == flag and i + 1 < len(argv):
+            return argv[i + 1]
+        if a.startswith(flag + "="):
+            return a.split("=", 1)[1]
+    return None
+
+
+def _train(argv: list[str]) -> None:
+    from gpim_jax import checkpoint
+
+    run_dir = _peek(argv, "--run-dir")
+    if "--resume" in argv:
+        if run_dir is None:
+            raise ValueError("--resume needs --run-dir")
+        default = checkpoint.read_config(Path(run_dir))
+    else:
+        default = preset(_peek(argv, "--env") or "nav2d")
+    args = tyro.cli(TrainArgs, args=argv, default=TrainArgs(config=default), prog="gpim_jax train")
+    cfg = args.config
+    if args.resume and cfg.env != default.env:
+        raise ValueError(f"--env {cfg.env} does not match the run's env {default.env}")
+    out = args.run_dir or f"runs/{cfg.env}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+    from gpim_jax.train import train
+
+    summary = train(cfg, out, resume=args.resume)
+    print(json.dumps(summary))
+    print(f"run directory: {out}")
+
+
+def _evaluate(argv: list[str]) -> None:
+
+    args = tyro.cli(EvaluateArgs, args=argv, prog="gpim_jax evaluate")
+    from gpim_jax.api import evaluate_goal_file
+
+    result = evaluate_goal_file(args.run_dir, args.goals, seed=args.seed)
+    print(json.dumps(result))
+
+
+COMMANDS = {"train": _train, "evaluate": _evaluate}
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        print(__doc__.strip())
+        if argv and argv[0] not in ("-h", "--help"):
+            print(f"error: unknown command {argv[0]!r}; use one of: {', '.join(COMMANDS)}", file=sys.stderr)
+            return 2
+        return 0
+    from gpim_jax.checkpoint import CheckpointError
+
+    try:
+        COMMANDS[argv[0]](argv[1:])
+    except (ValueError, CheckpointError, FileNotFoundError) as e:
+        print(f"error: {str(e).splitlines()[0] if str(e) else type(e).__name__}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

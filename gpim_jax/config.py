@@ -1,0 +1,139 @@
+"""Frozen configuration dataclasses and per-environment presets.
+
+Defaults follow the paper's Table 2 for 2D navigation (batch 256, discount 0.99, smoothing 0.05,
+temperature 0.2, learning rate 1e-3, hidden 128, path length 20). Every value is checked in
+``__post_init__`` so that bad input fails with one line before anything compiles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Literal, Optional
+
+
+class ConfigError(ValueError):
+    """A bad configuration value (raised before any compilation)."""
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ConfigError(msg)
+
+
+@dataclasses.dataclass(frozen=True)
+class SACConfig:
+    hidden: int = 128
+    layers: int = 2
+    lr: float = 1e-3
+    discount: float = 0.99
+    tau: float = 0.05  # Polyak smoothing coefficient
+    alpha: float = 0.2  # entropy temperature (initial value when learned)
+    learn_alpha: bool = False
+    target_entropy: Optional[float] = None  # default: -action_size
+    batch_size: int = 256
+
+    def __post_init__(self):
+        _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
+        _check(self.layers >= 1, f"sac.layers must be >= 1, got {self.layers}")
+        _check(self.lr > 0, f"sac.lr must be > 0, got {self.lr}")
+        _check(0.0 <= self.discount < 1.0, f"sac.discount must be in [0, 1), got {self.discount}")
+        _check(0.0 < self.tau <= 1.0, f"sac.tau must be in (0, 1], got {self.tau}")
+        _check(self.alpha > 0, f"sac.alpha must be > 0, got {self.alpha}")
+        _check(self.batch_size >= 1, f"sac.batch_size must be >= 1, got {self.batch_size}")
+
+
+@dataclasses.dataclass(frozen=True)
+class DiscConfig:
+    hidden: int = 128
+    layers: int = 2
+    lr: float = 1e-3
+
+    def __post_init__(self):
+        _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")
+        _check(self.lr > 0, f"disc.lr must be > 0, got {self.lr}")
+
+
+@dataclasses.dataclass(frozen=True)
+class EncoderConfig:
+    """How π_θ reads its goal: ``identity`` (vector goals), ``mlp``, or ``spatial_softmax`` (images).
+
+    ``spatial_softmax``: a patch conv, then a spatial soft-argmax per channel, which returns the
+    image coordinates where each channel fires: a coordinate-aware feature for position images.
+    """
+
+    kind: Literal["auto", "identity", "mlp", "spatial_softmax"] = "auto"
+    channels: int = 16  # spatial_softmax: keypoint channels
+    patch: int = 5  # spatial_softmax: patch conv kernel = stride
+    features: int = 32  # mlp: output width
+
+    def __post_init__(self):
+        _check(self.channels >= 1, f"encoder.channels must be >= 1, got {self.channels}")
+        _check(self.patch >= 1, f"encoder.patch must be >= 1, got {self.patch}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GPIMConfig:
+    env: str = "nav2d"
+    seed: int = 0
+    num_skills: int = 30  # K, ω ~ uniform categorical over K skills
+    num_envs: int = 64  # vmapped environments per policy
+    goal_render: str = "auto"  # the env's render mode for goals; auto = the env's default
+    goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
+    theta_reward: Literal["discriminator", "constant"] = "discriminator"
+    updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
+    buffer_size: int = 100_000  # transitions per policy
+    total_env_steps: int = 2_000_000  # both policies' steps together
+    steps_per_call: int = 5  # train_steps scanned inside one jitted call (between host logs)
+    eval_every: int = 20  # train_steps between evaluations
+    checkpoint_every: int = 100  # train_steps between checkpoints
+    num_eval_goals: int = 50
+    sac: SACConfig = SACConfig()
+    disc: DiscConfig = DiscConfig()
+    encoder: EncoderConfig = EncoderConfig()
+
+    def __post_init__(self):
+        _check(self.num_skills >= 2, f"num_skills (K) must be >= 2, got {self.num_skills}")
+        _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
+        _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
+        _check(self.total_env_steps > 0, f"total_env_steps must be > 0, got {self.total_env_steps}")
+        _check(self.steps_per_call >= 1, f"steps_per_call must be >= 1, got {self.steps_per_call}")
+        _check(self.eval_every >= 1, f"eval_every must be >= 1, got {self.eval_every}")
+        _check(self.checkpoint_every >= 1, f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        _check(self.num_eval_goals >= 1, f"num_eval_goals must be >= 1, got {self.num_eval_goals}")
+        _check(self.goal_mode in ("final", "trajectory"), f"goal_mode must be final or trajectory, got {self.goal_mode!r}")
+        _check(
+            self.theta_reward in ("discriminator", "constant"),
+            f"theta_reward must be discriminator or constant, got {self.theta_reward!r}",
+        )
+
+    # -- derived --------------------------------------------------------------------------
+    def env_steps_per_train_step(self, episode_length: int) -> int:
+        """Env steps of one train_step, both policies counted."""
+        return 2 * self.num_envs * episode_length
+
+    def buffer_capacity(self, episode_length: int) -> int:
+        """Ring capacity: at least one train_step's transitions."""
+        return max(self.buffer_size, self.num_envs * episode_length)
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
+
+    @staticmethod
+    def from_json(text: str) -> "GPIMConfig":
+        raw = json.loads(text)
+        raw["sac"] = SACConfig(**raw.get("sac", {}))
+        raw["disc"] = DiscConfig(**raw.get("disc", {}))
+        raw["encoder"] = EncoderConfig(**raw.get("encoder", {}))
+        return GPIMConfig(**raw)
+
+
+def preset(env: str) -> GPIMConfig:
+    """The CPU default of each environment (the one ``make train ENV=...`` runs)."""
+    if env == "nav2d":
+        return GPIMConfig(env="nav2d")
+    from envs import ENV_NAMES
+
+    if env not in ENV_NAMES:
+        raise ConfigError(f"unknown env {env!r}; known envs: {', '.join(ENV_NAMES)}")
+    return GPIMConfig(env=env)

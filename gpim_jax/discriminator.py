@@ -1,0 +1,71 @@
+"""The skill discriminator q_φ(ω|view), shared reward network of both policies.
+
+Loss: −log q_φ(ω|s_{t+1}) on π_μ's transitions only. Reward: log q_φ(ω|s_{t+1}) − log p(ω) with
+p(ω) uniform over K skills, so −log p(ω) = log K. The view is rescaled from the env's box to
+[-1, 1] before the network.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from gpim_jax.config import DiscConfig
+from gpim_jax.networks import Discriminator as DiscriminatorNet
+
+
+@struct.dataclass
+class DiscState:
+    params: Any
+    opt_state: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Discriminator:
+    config: DiscConfig
+    num_skills: int
+    view_low: Sequence[float]
+    view_high: Sequence[float]
+
+    @property
+    def net(self) -> DiscriminatorNet:
+        return DiscriminatorNet((self.config.hidden,) * self.config.layers, self.num_skills)
+
+    @property
+    def optimizer(self):
+        return optax.adam(self.config.lr)
+
+    def _normalise(self, view):
+        low = jnp.asarray(self.view_low, jnp.float32)
+        high = jnp.asarray(self.view_high, jnp.float32)
+        return 2.0 * (view - low) / (high - low) - 1.0
+
+    def init(self, key) -> DiscState:
+        params = self.net.init(key, jnp.zeros((1, len(self.view_low)), jnp.float32))
+        return DiscState(params=params, opt_state=self.optimizer.init(params))
+
+    def log_probs(self, params, view) -> jax.Array:
+        """log q_φ(·|view): ``[..., K]``."""
+        return jax.nn.log_softmax(self.net.apply(params, self._normalise(view)), axis=-1)
+
+    def reward(self, params, view, skill) -> jax.Array:
+        """log q_φ(ω|view) − log p(ω), p uniform."""
+        logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
+        return logq + jnp.log(float(self.num_skills))
+
+    def loss(self, params, view, skill):
+        logp = self.log_probs(params, view)
+        logq = jnp.take_along_axis(logp, skill[..., None], axis=-1)[..., 0]
+        accuracy = jnp.mean(jnp.argmax(logp, axis=-1) == skill)
+        return -jnp.mean(logq), accuracy
+
+    def update(self, state: DiscState, view, skill):
+        (loss, acc), grads = jax.value_and_grad(self.loss, has_aux=True)(state.params, view, skill)
+        updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        return DiscState(params=params, opt_state=opt_state), {"disc_loss": loss, "disc_accuracy": acc}

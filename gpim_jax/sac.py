@@ -1,0 +1,183 @@
+"""Soft actor-critic for continuous actions, as pure functions over an explicit state.
+
+The observation is ``Obs(state, goal)``: the env's observation plus what the policy is conditioned
+on (π_μ: the one-hot skill ω; π_θ: the rendered goal g). The goal passes through one goal encoder
+(``identity`` for vectors, a conv keypoint net for images). Its features are computed once per
+sample and shared: the critics get them with gradients (the encoder learns from π's Q loss, as
+the paper does for E), the actor and the target critics get them with ``stop_gradient``.
+
+Update order, as in brax's SAC: critic (and encoder) -> actor -> temperature -> Polyak targets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Optional
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from gpim_jax.config import SACConfig
+from gpim_jax.networks import IdentityEncoder, TanhGaussianActor, TwinCritic, tanh_gaussian
+
+
+@struct.dataclass
+class Obs:
+    state: jax.Array  # [..., obs_size]
+    goal: Any  # [..., *goal_shape]; in a next_obs, None means "the same goal as obs"
+
+
+@struct.dataclass
+class Transition:
+    obs: Obs
+    action: jax.Array
+    reward: jax.Array
+    discount: jax.Array  # 1 where the episode goes on (time limits bootstrap), 0 at a true end
+    next_obs: Obs
+
+
+@struct.dataclass
+class SACState:
+    params: Any  # {"encoder", "actor", "critic"}
+    target_params: Any  # {"critic"}
+    log_alpha: jax.Array
+    actor_opt_state: Any
+    critic_opt_state: Any
+    alpha_opt_state: Any
+    steps: jax.Array  # int32 count of updates
+
+
+@dataclasses.dataclass(frozen=True)
+class SAC:
+    """The static part of SAC: networks and hyper-parameters. ``SACState`` holds the rest."""
+
+    config: SACConfig
+    action_size: int
+    encoder: nn.Module = IdentityEncoder()
+
+    # -- networks -------------------------------------------------------------------------
+    @property
+    def actor(self) -> TanhGaussianActor:
+        return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size)
+
+    @property
+    def critic(self) -> TwinCritic:
+        return TwinCritic((self.config.hidden,) * self.config.layers)
+
+    @property
+    def optimizer(self) -> optax.GradientTransformation:
+        return optax.adam(self.config.lr)
+
+    @property
+    def target_entropy(self) -> float:
+        te = self.config.target_entropy
+        return float(-self.action_size if te is None else te)
+
+    def encode_goal(self, encoder_params, goal) -> jax.Array:
+        return self.encoder.apply(encoder_params, goal)
+
+    @staticmethod
+    def join(state, goal_features) -> jax.Array:
+        return jnp.concatenate([state, goal_features], axis=-1)
+
+    # -- init -----------------------------------------------------------------------------
+    def init(self, key: jax.Array, obs: Obs) -> SACState:
+        """``obs``: one example observation with a leading batch axis."""
+        k_enc, k_actor, k_critic = jax.random.split(key, 3)
+        encoder_params = self.encoder.init(k_enc, obs.goal)
+        features = self.join(obs.state, self.encoder.apply(encoder_params, obs.goal))
+        action = jnp.zeros(features.shape[:1] + (self.action_size,), jnp.float32)
+        params = {
+            "encoder": encoder_params,
+            "actor": self.actor.init(k_actor, features),
+            "critic": self.critic.init(k_critic, features, action),
+        }
+        log_alpha = jnp.asarray(jnp.log(self.config.alpha), jnp.float32)
+        return SACState(
+            params=params,
+            target_params={"critic": jax.tree_util.tree_map(jnp.copy, params["critic"])},
+            log_alpha=log_alpha,
+            actor_opt_state=self.optimizer.init(params["actor"]),
+            critic_opt_state=self.optimizer.init({"encoder": params["encoder"], "critic": params["critic"]}),
+            alpha_opt_state=self.optimizer.init(log_alpha),
+            steps=jnp.zeros((), jnp.int32),
+        )
+
+    # -- acting ---------------------------------------------------------------------------
+    def act_from_features(self, params, features, key, deterministic: bool = False) -> jax.Array:
+        mean, log_std = self.actor.apply(params["actor"], features)
+        if deterministic:
+            return jnp.tanh(mean)
+        return tanh_gaussian(mean, log_std).sample(seed=key)
+
+    def act(self, params, obs: Obs, key, deterministic: bool = False) -> jax.Array:
+        features = self.join(obs.state, self.encode_goal(params["encoder"], obs.goal))
+        return self.act_from_features(params, features, key, deterministic)
+
+    # -- learning -------------------------------------------------------------------------
+    def update(self, state: SACState, batch: Transition, key: jax.Array):
+        """One SAC gradient step on ``batch``; returns ``(state, metrics)``."""
+        cfg = self.config
+        k_next, k_pi = jax.random.split(key)
+        alpha = jnp.exp(state.log_alpha)
+        params = state.params
+
+        def critic_loss(enc_critic):
+            goal_feat = self.encode_goal(enc_critic["encoder"], batch.obs.goal)
+            if batch.next_obs.goal is None:
+                next_goal_feat = goal_feat
+            else:
+                next_goal_feat = self.encode_goal(enc_critic["encoder"], batch.next_obs.goal)
+            feat = self.join(batch.obs.state, goal_feat)
+            next_feat = jax.lax.stop_gradient(self.join(batch.next_obs.state, next_goal_feat))
+            next_mean, next_log_std = self.actor.apply(params["actor"], next_feat)
+            next_action, next_logp = tanh_gaussian(next_mean, next_log_std).sample_and_log_prob(seed=k_next)
+            next_q = self.critic.apply(state.target_params["critic"], next_feat, next_action).min(axis=0)
+            target = batch.reward + batch.discount * cfg.discount * (next_q - alpha * next_logp)
+            q = self.critic.apply(enc_critic["critic"], feat, batch.action)
+            loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)[None]) ** 2, axis=0))
+            return loss, (jax.lax.stop_gradient(feat), q.mean())
+
+        enc_critic = {"encoder": params["encoder"], "critic": params["critic"]}
+        (c_loss, (feat, q_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(enc_critic)
+        c_updates, critic_opt_state = self.optimizer.update(c_grads, state.critic_opt_state, enc_critic)
+        enc_critic = optax.apply_updates(enc_critic, c_updates)
+
+        def actor_loss(actor_params):
+            mean, log_std = self.actor.apply(actor_params, feat)
+            action, logp = tanh_gaussian(mean, log_std).sample_and_log_prob(seed=k_pi)
+            q = self.critic.apply(enc_critic["critic"], feat, action).min(axis=0)
+            return jnp.mean(alpha * logp - q), logp
+
+        (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
+        a_updates, actor_opt_state = self.optimizer.update(a_grads, state.actor_opt_state, params["actor"])
+        actor_params = optax.apply_updates(params["actor"], a_updates)
+
+        log_alpha, alpha_opt_state = state.log_alpha, state.alpha_opt_state
+        if cfg.learn_alpha:
+            entropy_gap = jax.lax.stop_gradient(logp + self.target_entropy).mean()
+            al_grad = -entropy_gap  # d/d(log α) of -log α · (log π + H̄)
+            al_update, alpha_opt_state = self.optimizer.update(al_grad, alpha_opt_state, log_alpha)
+            log_alpha = optax.apply_updates(log_alpha, al_update)
+
+        target_critic = optax.incremental_update(enc_critic["critic"], state.target_params["critic"], cfg.tau)
+        new_state = state.replace(
+            params={"encoder": enc_critic["encoder"], "actor": actor_params, "critic": enc_critic["critic"]},
+            target_params={"critic": target_critic},
+            log_alpha=log_alpha,
+            actor_opt_state=actor_opt_state,
+            critic_opt_state=critic_opt_state,
+            alpha_opt_state=alpha_opt_state,
+            steps=state.steps + 1,
+        )
+        metrics = {
+            "critic_loss": c_loss,
+            "actor_loss": a_loss,
+            "q": q_mean,
+            "entropy": -logp.mean(),
+            "alpha": jnp.exp(log_alpha),
+        }
+        return new_state, metrics

@@ -1,0 +1,148 @@
+"""The host-side training loop: a thin Python loop around jitted, scanned train steps.
+
+Host code only logs, evaluates and checkpoints between calls; all learning happens inside
+``make_train_call``'s ``lax.scan`` of ``train_step``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Optional
+
+import jax
+import numpy as np
+
+from envs import make_env
+from gpim_jax import checkpoint
+from gpim_jax.config import GPIMConfig
+from gpim_jax.evaluate import make_evaluate, make_evaluate_skills, uniform_goal_views
+from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call
+
+EVAL_KEY_OFFSET = 10_000  # eval goals come from PRNGKey(seed + offset): fixed for a run
+
+
+def build(config: GPIMConfig) -> GPIM:
+    """Validate the config against its env (one-line errors, nothing compiled yet)."""
+    return GPIM(config, make_env(config.env))
+
+
+def abstract_state(gpim: GPIM):
+    return jax.eval_shape(lambda k: gpim.init(k), jax.random.PRNGKey(0))
+
+
+def load_run(run_dir: str | Path, step: Optional[int] = None):
+    """``(gpim, state)`` of a run directory's latest (or given) checkpoint."""
+    config = checkpoint.read_config(Path(run_dir))
+    gpim = build(config)
+    if checkpoint.latest_step(Path(run_dir)) is None and step is None:
+        raise checkpoint.CheckpointError(f"run directory {run_dir} has no checkpoint")
+    return gpim, checkpoint.restore(Path(run_dir), abstract_state(gpim), step)
+
+
+def eval_goal_views(gpim: GPIM) -> jax.Array:
+    key = jax.random.PRNGKey(gpim.config.seed + EVAL_KEY_OFFSET)
+    return uniform_goal_views(gpim, key, gpim.config.num_eval_goals)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}" if abs(x) < 1e4 else f"{x:.3e}"
+
+
+def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=print) -> dict:
+    """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
+    ``curve.png`` under ``run_dir``; returns the summary."""
+    run_dir = Path(run_dir)
+    gpim = build(config)
+    T = gpim.T
+    per_step = config.env_steps_per_train_step(T)
+    calls = math.ceil(config.total_env_steps / (per_step * config.steps_per_call))
+    total_steps = calls * config.steps_per_call
+    has_ckpt = checkpoint.latest_step(run_dir) is not None
+    if resume and not has_ckpt:
+        raise checkpoint.CheckpointError(f"run directory {run_dir} has no checkpoint to resume from")
+    if not resume and has_ckpt:
+        raise checkpoint.CheckpointError(
+            f"run directory {run_dir} already holds checkpoints; pass --resume or choose another --run-dir"
+        )
+
+    if resume:
+        state = checkpoint.restore(run_dir, abstract_state(gpim))
+        log(f"resumed {run_dir} at train step {int(state.train_steps)} ({int(state.env_steps)} env steps)")
+    else:
+        state = init_state(config, gpim.env)
+    checkpoint.write_config(run_dir, config)
+
+    call = make_train_call(config, gpim.env)
+    evaluate = make_evaluate(gpim)
+    evaluate_skills = make_evaluate_skills(gpim, config.num_eval_goals)
+    goals = eval_goal_views(gpim)
+    history_path = run_dir / "history.jsonl"
+    eval_every_calls = max(1, config.eval_every // config.steps_per_call)
+    ckpt_every_calls = max(1, config.checkpoint_every // config.steps_per_call)
+
+    def run_eval(state: GPIMState, i: int):
+        """(distance on uniform goals, Δr on π_μ's deterministic goals). Trajectory goals have no
+        env-independent uniform distribution: there the first figure is Δr's metric II too."""
+        key = jax.random.fold_in(jax.random.PRNGKey(config.seed + EVAL_KEY_OFFSET + 1), i)
+        dr = float(evaluate_skills(state, jax.random.fold_in(key, 1)).mean())
+        if gpim.trajectory_goals:
+            return dr, dr
+        return float(evaluate(state, goals, key)["final"].mean()), dr
+
+    t_start = time.time()
+    t_first = None
+    start_steps = int(state.env_steps)
+    eval_dist = float("nan")
+    call_i = int(state.train_steps) // config.steps_per_call
+    summary: dict = {}
+    while int(state.train_steps) < total_steps:
+        state, metrics = call(state)
+        metrics = jax.device_get(metrics)
+        call_i += 1
+        now = time.time()
+        if t_first is None:  # the first call includes compilation
+            t_first = now
+            steps_at_first = int(state.env_steps)
+        row = {"train_step": int(state.train_steps), "env_steps": int(state.env_steps),
+               "time_s": round(now - t_start, 2), **{k: float(v) for k, v in metrics.items()}}
+        last = int(state.train_steps) >= total_steps
+        if call_i % eval_every_calls == 0 or last:
+            eval_dist, dr_eval = run_eval(state, call_i)
+            row["eval_distance"] = eval_dist
+            row["delta_r_eval"] = dr_eval
+        with open(history_path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+        done_since = int(state.env_steps) - steps_at_first
+        sps = done_since / max(now - t_first, 1e-9) if done_since else float("nan")
+        log(
+            f"[{row['time_s']:7.1f}s] env steps {row['env_steps']:>9d}  steps/s {sps:8.0f}  "
+            f"q_mu {_fmt(metrics['mu/critic_loss'])} q_theta {_fmt(metrics['theta/critic_loss'])} "
+            f"disc {_fmt(metrics['disc_loss'])} (acc {metrics['disc_accuracy']:.2f})  "
+            f"Δr {metrics['delta_r']:.3f}  eval {eval_dist:.3f}"
+        )
+        if call_i % ckpt_every_calls == 0 or last:
+            checkpoint.save(run_dir, state, int(state.train_steps))
+        if not np.isfinite(metrics["mu/critic_loss"]) or not np.isfinite(metrics["theta/critic_loss"]):
+            checkpoint.save(run_dir, state, int(state.train_steps))
+            raise FloatingPointError(f"non-finite critic loss at train step {int(state.train_steps)}")
+        summary = {
+            "env": config.env,
+            "env_steps": int(state.env_steps),
+            "wall_s": round(now - t_start, 1),
+            "env_steps_per_s": round(sps, 1),
+            "eval_distance": eval_dist,
+            "delta_r_train": float(metrics["delta_r"]),
+            "delta_r_eval": row.get("delta_r_eval", float("nan")),
+        }
+    summary["resumed_from_env_steps"] = start_steps
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    try:
+        from gpim_jax.plots import plot_history
+
+        plot_history(history_path, run_dir / "curve.png", title=f"GPIM {config.env} ({gpim.render_mode} goals)")
+    except Exception as e:  # a plot must not lose a finished run
+        log(f"warning: could not plot the curve: {e}")
+    return summary

@@ -1,0 +1,305 @@
+"""GPIM's Algorithm 1 as one pure, jitted training step.
+
+One ``train_step(state) -> (state, metrics)``:
+
+1. sample a skill ω ~ p(ω) (uniform over K) for each of the B environments;
+2. Step I: from s_0 ~ p_0, roll π_μ(a|s, ω) for T steps;
+3. render the goals from the states π_μ reached: g = Render(s_T) (``final``) or
+   g_t = Render(s_{t+1}) (``trajectory``);
+4. Step II: from a fresh s̃_0 ~ p_0, roll π_θ(a|s̃, g) for T steps;
+5. insert both rollouts into their replay buffers (goal *views* are stored, images are rendered
+   again when a batch is sampled);
+6. ``updates_per_step`` times: a SAC update of π_μ on r = log q_φ(ω|s_{t+1}) − log p(ω), an SGD
+   step of q_φ maximising log q_φ(ω|s_{t+1}) on π_μ's data, and a SAC update of π_θ on
+   r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ.
+
+``make_train_step(config, env)`` returns that function; ``make_train_call`` scans it between the
+host's logging / evaluation / checkpoint points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from envs.base import GoalEnv
+from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
+from gpim_jax.config import ConfigError, GPIMConfig
+from gpim_jax.discriminator import Discriminator, DiscState
+from gpim_jax.networks import IdentityEncoder, MLPEncoder, SpatialSoftmaxEncoder
+from gpim_jax.rollout import Trajectory, flatten_time, reset_batch, rollout
+from gpim_jax.sac import SAC, Obs, SACState, Transition
+
+
+@struct.dataclass
+class GPIMState:
+    mu: SACState  # π_μ(a|s, ω)
+    theta: SACState  # π_θ(a|s̃, g)
+    disc: DiscState  # q_φ(ω|s)
+    mu_buffer: ReplayBuffer
+    theta_buffer: ReplayBuffer
+    key: jax.Array
+    train_steps: jax.Array  # int32
+    env_steps: jax.Array  # int32, both policies' steps
+
+
+def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
+    spec = env.goal_spec(render_mode)
+    kind = config.encoder.kind
+    if kind == "auto":
+        kind = "spatial_softmax" if spec.kind == "image" else "identity"
+    if kind == "identity":
+        if spec.kind == "image":
+            return IdentityEncoder()
+        return IdentityEncoder(low=spec.low, high=spec.high)
+    if kind == "mlp":
+        return MLPEncoder((config.sac.hidden,), config.encoder.features)
+    if kind == "spatial_softmax":
+        if spec.kind != "image":
+            raise ConfigError(f"encoder spatial_softmax needs image goals, got {render_mode!r} goals")
+        e = config.encoder
+        return SpatialSoftmaxEncoder(channels=e.channels, patch=e.patch)
+    raise ConfigError(f"unknown encoder kind {kind!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GPIM:
+    """The static parts of a GPIM run: config, env and the three learners."""
+
+    config: GPIMConfig
+    env: GoalEnv
+
+    def __post_init__(self):
+        mode = self.config.goal_render
+        if mode == "auto":
+            mode = self.env.default_render
+        self.env.check_render_mode(mode)
+        object.__setattr__(self, "render_mode", mode)
+        object.__setattr__(self, "goal_spec", self.env.goal_spec(mode))
+        cfg = self.config
+        object.__setattr__(self, "mu_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder()))
+        encoder = make_goal_encoder(cfg, self.env, mode)
+        object.__setattr__(self, "theta_sac", SAC(cfg.sac, self.env.action_size, encoder))
+        object.__setattr__(
+            self, "disc", Discriminator(cfg.disc, cfg.num_skills, self.env.view_low, self.env.view_high)
+        )
+
+    # -- shapes ---------------------------------------------------------------------------
+    @property
+    def T(self) -> int:
+        return self.env.episode_length
+
+    @property
+    def trajectory_goals(self) -> bool:
+        return self.config.goal_mode == "trajectory"
+
+    def render(self, views: jax.Array) -> jax.Array:
+        """Render goal views ``[..., d]`` into goals ``[..., *goal_shape]``."""
+        flat = views.reshape((-1, views.shape[-1]))
+        goals = jax.vmap(lambda v: self.env.render_goal(v, self.render_mode))(flat)
+        return goals.reshape(views.shape[:-1] + goals.shape[1:])
+
+    def skill_obs(self, obs, skill) -> Obs:
+        return Obs(state=obs, goal=jax.nn.one_hot(skill, self.config.num_skills))
+
+    def _mu_item(self):
+        o, a, d = self.env.observation_size, self.env.action_size, self.env.view_size
+        f = jnp.zeros
+        return {"obs": f((o,)), "skill": jnp.zeros((), jnp.int32), "action": f((a,)),
+                "next_obs": f((o,)), "next_view": f((d,)), "done": f(())}
+
+    def _theta_item(self):
+        item = self._mu_item()
+        item["goal_view"] = jnp.zeros((self.env.view_size,))
+        if self.trajectory_goals:
+            item["next_goal_view"] = jnp.zeros((self.env.view_size,))
+        return item
+
+    # -- init -----------------------------------------------------------------------------
+    def init(self, key: jax.Array) -> GPIMState:
+        k_mu, k_theta, k_disc, key = jax.random.split(key, 4)
+        o = self.env.observation_size
+        mu_obs = self.skill_obs(jnp.zeros((1, o)), jnp.zeros((1,), jnp.int32))
+        theta_obs = Obs(state=jnp.zeros((1, o)), goal=jnp.zeros((1,) + tuple(self.goal_spec.shape)))
+        cap = self.config.buffer_capacity(self.T)
+        return GPIMState(
+            mu=self.mu_sac.init(k_mu, mu_obs),
+            theta=self.theta_sac.init(k_theta, theta_obs),
+            disc=self.disc.init(k_disc),
+            mu_buffer=buffer_init(self._mu_item(), cap),
+            theta_buffer=buffer_init(self._theta_item(), cap),
+            key=key,
+            train_steps=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32),
+        )
+
+    # -- Step I and Step II rollouts ------------------------------------------------------
+    def rollout_mu(self, params, skill, key, deterministic=False) -> Trajectory:
+        k_reset, k_roll = jax.random.split(key)
+        s0 = reset_batch(self.env, k_reset, skill.shape[0])
+        onehot = jax.nn.one_hot(skill, self.config.num_skills)
+
+        def policy(obs, t, k):
+            return self.mu_sac.act_from_features(params, SAC.join(obs, onehot), k, deterministic)
+
+        _, traj = rollout(self.env, s0, policy, k_roll, self.T)
+        return traj
+
+    def goal_views_from(self, mu_traj: Trajectory) -> jax.Array:
+        """What the goals are rendered from: ``[B, d]`` (final) or ``[T, B, d]`` (trajectory)."""
+        if self.trajectory_goals:
+            return mu_traj.next_view  # g_t = Render(s_{t+1})
+        return mu_traj.next_view[-1]  # g = Render(s_T)
+
+    def rollout_theta(self, params, goal_views, key, deterministic=False) -> Trajectory:
+        """Roll π_θ from fresh s̃_0 ~ p_0, conditioned on goals rendered from ``goal_views``."""
+        k_reset, k_roll = jax.random.split(key)
+        n = goal_views.shape[-2]
+        s0 = reset_batch(self.env, k_reset, n)
+        sac = self.theta_sac
+        if self.trajectory_goals:
+
+            def policy(obs, t, k):
+                goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views[t]))
+                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
+
+        else:
+            goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views))  # once per episode
+
+            def policy(obs, t, k):
+                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
+
+        _, traj = rollout(self.env, s0, policy, k_roll, self.T)
+        return traj
+
+    def goal_distance(self, theta_traj: Trajectory, goal_views) -> jax.Array:
+        """Normalised distance of π_θ to its goals, per env: final state (final mode) or
+        trajectory average of ‖view(s̃_{t+1}) − g_t‖ (trajectory mode)."""
+        scale = self.env.distance_scale
+        if self.trajectory_goals:
+            return jnp.linalg.norm(theta_traj.next_view - goal_views, axis=-1).mean(0) / scale
+        return jnp.linalg.norm(theta_traj.next_view[-1] - goal_views, axis=-1) / scale
+
+    # -- replay ---------------------------------------------------------------------------
+    def _items(self, traj: Trajectory, skill):
+        T, B = traj.done.shape
+        return {
+            "obs": flatten_time(traj.obs),
+            "skill": jnp.broadcast_to(skill[None], (T, B)).reshape(-1),
+            "action": flatten_time(traj.action),
+            "next_obs": flatten_time(traj.next_obs),
+            "next_view": flatten_time(traj.next_view),
+            "done": flatten_time(traj.done),
+        }
+
+    def theta_items(self, traj: Trajectory, skill, goal_views):
+        items = self._items(traj, skill)
+        T, B = traj.done.shape
+        if self.trajectory_goals:
+            items["goal_view"] = flatten_time(goal_views)
+            nxt = jnp.concatenate([goal_views[1:], goal_views[-1:]], axis=0)  # g_{t+1}, last repeated
+            items["next_goal_view"] = flatten_time(nxt)
+        else:
+            items["goal_view"] = flatten_time(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
+        return items
+
+    def mu_batch(self, disc_params, b) -> Transition:
+        return Transition(
+            obs=self.skill_obs(b["obs"], b["skill"]),
+            action=b["action"],
+            reward=self.disc.reward(disc_params, b["next_view"], b["skill"]),
+            discount=1.0 - b["done"],
+            next_obs=Obs(state=b["next_obs"], goal=None),  # same skill
+        )
+
+    def theta_batch(self, disc_params, b) -> Transition:
+        if self.config.theta_reward == "constant":  # ablation: q_φ does not teach π_θ
+            reward = jnp.zeros_like(b["done"])
+        else:
+            reward = self.disc.reward(disc_params, b["next_view"], b["skill"])
+        next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None
+        return Transition(
+            obs=Obs(state=b["obs"], goal=self.render(b["goal_view"])),
+            action=b["action"],
+            reward=reward,
+            discount=1.0 - b["done"],
+            next_obs=Obs(state=b["next_obs"], goal=next_goal),
+        )
+
+    # -- Algorithm 1 ----------------------------------------------------------------------
+    def train_step(self, state: GPIMState):
+        cfg = self.config
+        key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
+
+        # 2. ω ~ p(ω)
+        skill = jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills)
+        # Step I: π_μ from s_0 ~ p_0
+        mu_traj = self.rollout_mu(state.mu.params, skill, k_mu)
+        # Render goals from the states π_μ reached
+        goal_views = self.goal_views_from(mu_traj)
+        # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
+        theta_traj = self.rollout_theta(state.theta.params, goal_views, k_theta)
+
+        mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
+        theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, skill, goal_views))
+
+        def update(carry, k):
+            mu, theta, disc = carry
+            k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
+            mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
+            mu, mu_m = self.mu_sac.update(mu, self.mu_batch(disc.params, mb), k_mu_upd)
+            disc, d_m = self.disc.update(disc, mb["next_view"], mb["skill"])  # π_μ's data only
+            tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
+            theta_tr = self.theta_batch(disc.params, tb)
+            theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
+            m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
+                 **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean()}
+            return (mu, theta, disc), m
+
+        (mu, theta, disc), upd_m = jax.lax.scan(
+            update, (state.mu, state.theta, state.disc), jax.random.split(k_upd, cfg.updates_per_step)
+        )
+        metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
+        metrics["mu/rollout_reward"] = self.disc.reward(disc.params, mu_traj.next_view, skill[None]).mean()
+        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, skill[None]).mean()
+        metrics["delta_r"] = self.goal_distance(theta_traj, goal_views).mean()
+
+        new_state = GPIMState(
+            mu=mu,
+            theta=theta,
+            disc=disc,
+            mu_buffer=mu_buffer,
+            theta_buffer=theta_buffer,
+            key=key,
+            train_steps=state.train_steps + 1,
+            env_steps=state.env_steps + cfg.env_steps_per_train_step(self.T),
+        )
+        return new_state, metrics
+
+
+def init_state(config: GPIMConfig, env: GoalEnv, key: jax.Array | None = None) -> GPIMState:
+    """A fresh train state; jitted, so that no two leaves share a buffer (the step donates them)."""
+    key = jax.random.PRNGKey(config.seed) if key is None else key
+    return jax.jit(GPIM(config, env).init)(key)
+
+
+def make_train_step(config: GPIMConfig, env: GoalEnv):
+    """``train_step(state) -> (state, metrics)``: Algorithm 1, one iteration, pure."""
+    return GPIM(config, env).train_step
+
+
+def make_train_call(config: GPIMConfig, env: GoalEnv, num_steps: int | None = None):
+    """A jitted, state-donating call that scans ``num_steps`` train steps (default
+    ``config.steps_per_call``) and returns the state and the last step's metrics."""
+    n = config.steps_per_call if num_steps is None else num_steps
+    train_step = make_train_step(config, env)
+
+    def call(state: GPIMState):
+        state, metrics = jax.lax.scan(lambda s, _: train_step(s), state, None, length=n)
+        return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
+
+    return jax.jit(call, donate_argnums=0)

@@ -1,0 +1,40 @@
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+import dataclasses  # noqa: E402
+
+import pytest  # noqa: E402
+
+from gpim_jax.config import GPIMConfig, SACConfig  # noqa: E402
+
+
+def tiny_config(**kw) -> GPIMConfig:
+    """A config small enough to compile and run in seconds on CPU."""
+    base = dict(
+        env="nav2d",
+        num_skills=4,
+        num_envs=4,
+        updates_per_step=2,
+        buffer_size=400,
+        total_env_steps=2 * 4 * 20 * 4,
+        steps_per_call=2,
+        eval_every=2,
+        checkpoint_every=2,
+        num_eval_goals=5,
+        sac=SACConfig(hidden=32, batch_size=16),
+    )
+    base.update(kw)
+    return GPIMConfig(**base)
+
+
+@pytest.fixture(scope="session")
+def trained_run(tmp_path_factory):
+    """A tiny finished run directory (image goals), shared by the CLI / checkpoint tests."""
+    from gpim_jax.train import train
+
+    run_dir = tmp_path_factory.mktemp("run") / "tiny"
+    cfg = tiny_config()
+    summary = train(cfg, run_dir, log=lambda *_: None)
+    return run_dir, cfg, summary

@@ -1,0 +1,92 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gpim_jax.config import DiscConfig, SACConfig
+from gpim_jax.discriminator import Discriminator
+from gpim_jax.sac import SAC, Obs, Transition
+
+
+def _bandit_batch(key, n):
+    """Contextual bandit: s ~ U(-0.8, 0.8), a ~ U(-1, 1), r = -4 (a - s)^2 (one step, γ irrelevant)."""
+    ks, ka = jax.random.split(key)
+    s = jax.random.uniform(ks, (n, 1), minval=-0.8, maxval=0.8)
+    a = jax.random.uniform(ka, (n, 1), minval=-1.0, maxval=1.0)
+    r = -4.0 * (a - s)[:, 0] ** 2
+    obs = Obs(state=s, goal=jnp.zeros((n, 0)))
+    return Transition(obs=obs, action=a, reward=r, discount=jnp.zeros((n,)), next_obs=Obs(state=s, goal=None))
+
+
+def test_sac_learns_contextual_bandit():
+    sac = SAC(SACConfig(hidden=64, lr=3e-3, alpha=0.01, batch_size=128), action_size=1)
+    state = sac.init(jax.random.PRNGKey(0), Obs(state=jnp.zeros((1, 1)), goal=jnp.zeros((1, 0))))
+    probe = jnp.linspace(-0.7, 0.7, 15)[:, None]
+    probe_obs = Obs(state=probe, goal=jnp.zeros((15, 0)))
+
+    def err(st):
+        a = sac.act(st.params, probe_obs, jax.random.PRNGKey(1), deterministic=True)
+        return float(jnp.abs(a - probe).mean())
+
+    @jax.jit
+    def train(state, key):
+        def body(st, k):
+            kb, ku = jax.random.split(k)
+            return sac.update(st, _bandit_batch(kb, 128), ku)
+
+        return jax.lax.scan(body, state, jax.random.split(key, 600))
+
+    before = err(state)
+    state, metrics = train(state, jax.random.PRNGKey(2))
+    after = err(state)
+    assert before > 0.2
+    assert after < 0.08, (before, after)
+    assert int(state.steps) == 600
+    assert np.all(np.isfinite(np.asarray(metrics["critic_loss"])))
+    # the critic fits r(s, a): Q(0.3, 0.3) ≈ 0 and Q(0.3, -0.7) ≈ -4
+    feat = jnp.array([[0.3], [0.3]])
+    q = sac.critic.apply(state.params["critic"], feat, jnp.array([[0.3], [-0.7]])).mean(0)
+    np.testing.assert_allclose(np.asarray(q), [0.0, -4.0], atol=0.4)
+
+
+def test_sac_learned_alpha_moves_towards_target_entropy():
+    sac = SAC(SACConfig(hidden=32, alpha=1.0, learn_alpha=True, lr=1e-2, batch_size=64), action_size=1)
+    state = sac.init(jax.random.PRNGKey(0), Obs(state=jnp.zeros((1, 1)), goal=jnp.zeros((1, 0))))
+    state, m = jax.jit(sac.update)(state, _bandit_batch(jax.random.PRNGKey(3), 64), jax.random.PRNGKey(4))
+    # a near-uniform initial policy has entropy above the target -1: α must decrease
+    assert float(m["alpha"]) < 1.0
+
+
+def test_discriminator_reward_is_log_softmax_minus_log_prior():
+    K = 5
+    disc = Discriminator(DiscConfig(hidden=16), K, view_low=(0.0, 0.0), view_high=(10.0, 10.0))
+    st = disc.init(jax.random.PRNGKey(0))
+    views = jax.random.uniform(jax.random.PRNGKey(1), (32, 2)) * 10
+    skills = jax.random.randint(jax.random.PRNGKey(2), (32,), 0, K)
+    logits = disc.net.apply(st.params, views / 5.0 - 1.0)
+    want = jax.nn.log_softmax(logits)[jnp.arange(32), skills] - jnp.log(1.0 / K)
+    np.testing.assert_allclose(np.asarray(disc.reward(st.params, views, skills)), np.asarray(want), rtol=1e-5, atol=1e-5)
+    # rewards over all skills: log q sums (in prob space) to one
+    all_r = jnp.stack([disc.reward(st.params, views, jnp.full((32,), k)) for k in range(K)], -1)
+    np.testing.assert_allclose(np.asarray(jnp.exp(all_r - jnp.log(K)).sum(-1)), 1.0, rtol=1e-5)
+
+
+def test_discriminator_learns_to_separate_skills():
+    K = 4
+    disc = Discriminator(DiscConfig(hidden=32, lr=1e-2), K, view_low=(0.0, 0.0), view_high=(10.0, 10.0))
+    centres = jnp.array([[2.0, 2.0], [8.0, 2.0], [2.0, 8.0], [8.0, 8.0]])
+
+    @jax.jit
+    def fit(st):
+        def body(st, k):
+            ks, kn = jax.random.split(k)
+            skill = jax.random.randint(ks, (64,), 0, K)
+            view = centres[skill] + 0.5 * jax.random.normal(kn, (64, 2))
+            st, m = disc.update(st, view, skill)
+            return st, m
+
+        return jax.lax.scan(body, st, jax.random.split(jax.random.PRNGKey(5), 300))
+
+    st, m = fit(disc.init(jax.random.PRNGKey(0)))
+    assert float(m["disc_accuracy"][-20:].mean()) > 0.97
+    r = disc.reward(st.params, centres, jnp.arange(K))
+    assert np.all(np.asarray(r) > np.log(K) - 0.1)  # log q ≈ 0 at each skill's centre

@@ -1,0 +1,65 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs import make_env
+from gpim_jax.train_step import GPIM, init_state, make_train_step
+from tests.conftest import tiny_config
+
+
+def test_train_step_compiles_once_and_advances():
+    cfg = tiny_config(goal_render="image")
+    env = make_env("nav2d")
+    traces = []
+    step = make_train_step(cfg, env)
+
+    def counted(state):
+        traces.append(1)  # runs only while tracing
+        return step(state)
+
+    jitted = jax.jit(counted, donate_argnums=0)
+    state = init_state(cfg, env)
+    for _ in range(6):
+        state, metrics = jitted(state)
+    jax.block_until_ready(state)
+    assert len(traces) == 1
+    assert jitted._cache_size() == 1
+    assert int(state.train_steps) == 6
+    assert int(state.env_steps) == 6 * 2 * cfg.num_envs * env.episode_length
+    # both buffers hold all transitions so far (capacity 400 >= 6 * 4 * 20 = 480? no: it wrapped)
+    assert int(state.mu_buffer.size) == 400 and int(state.theta_buffer.size) == 400
+    assert int(state.mu.steps) == 6 * cfg.updates_per_step == int(state.theta.steps)
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+
+
+def test_theta_buffer_stores_goal_views_not_images():
+    cfg = tiny_config(goal_render="image")
+    gpim = GPIM(cfg, make_env("nav2d"))
+    state = init_state(cfg, gpim.env)
+    assert state.theta_buffer.data["goal_view"].shape == (400, 2)
+    assert all(x.size <= 400 * 4 for x in jax.tree_util.tree_leaves(state.theta_buffer.data))
+
+
+def test_final_goals_are_rendered_from_mu_final_state():
+    """In final mode every θ transition of an episode carries π_μ's last view as its goal."""
+    cfg = tiny_config(goal_render="state", updates_per_step=0)
+    gpim = GPIM(cfg, make_env("nav2d"))
+    state = init_state(cfg, gpim.env)
+    skill = jnp.arange(4) % cfg.num_skills
+    mu_traj = gpim.rollout_mu(state.mu.params, skill, jax.random.PRNGKey(0))
+    gv = gpim.goal_views_from(mu_traj)
+    np.testing.assert_array_equal(np.asarray(gv), np.asarray(mu_traj.next_view[-1]))
+    th = gpim.rollout_theta(state.theta.params, gv, jax.random.PRNGKey(1))
+    items = gpim.theta_items(th, skill, gv)
+    np.testing.assert_array_equal(np.asarray(items["goal_view"].reshape(20, 4, 2)[7]), np.asarray(gv))
+    # θ's distance is measured on its own final state
+    want = np.linalg.norm(np.asarray(th.next_view[-1]) - np.asarray(gv), axis=-1) / 10.0
+    np.testing.assert_allclose(np.asarray(gpim.goal_distance(th, gv)), want, rtol=1e-6)
+
+
+def test_constant_reward_ablation_gives_zero_theta_reward():
+    cfg = tiny_config(goal_render="state", theta_reward="constant")
+    env = make_env("nav2d")
+    state, m = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
+    assert float(m["theta/reward"]) == 0.0
+    assert float(m["mu/rollout_reward"]) != 0.0
