@@ -76,14 +76,14 @@ class EncoderConfig:
 class GPIMConfig:
     env: str = "nav2d"
     seed: int = 0
-    num_skills: int = 30  # K, ω ~ uniform categorical over K skills
+    num_skills: int = 64  # K, ω ~ uniform categorical over K skills
     num_envs: int = 64  # vmapped environments per policy
     goal_render: str = "auto"  # the env's render mode for goals; auto = the env's default
     goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
     theta_reward: Literal["discriminator", "constant"] = "discriminator"
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     buffer_size: int = 100_000  # transitions per policy
-    total_env_steps: int = 2_000_000  # both policies' steps together
+    total_env_steps: int = 512_000  # both policies' steps together
     steps_per_call: int = 5  # train_steps scanned inside one jitted call (between host logs)
     eval_every: int = 20  # train_steps between evaluations
     checkpoint_every: int = 100  # train_steps between checkpoints

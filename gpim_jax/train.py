@@ -98,6 +98,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=pri
     eval_dist = float("nan")
     call_i = int(state.train_steps) // config.steps_per_call
     summary: dict = {}
+    recent_dr: list = []
     while int(state.train_steps) < total_steps:
         state, metrics = call(state)
         metrics = jax.device_get(metrics)
@@ -128,13 +129,15 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=pri
         if not np.isfinite(metrics["mu/critic_loss"]) or not np.isfinite(metrics["theta/critic_loss"]):
             checkpoint.save(run_dir, state, int(state.train_steps))
             raise FloatingPointError(f"non-finite critic loss at train step {int(state.train_steps)}")
+        recent_dr.append(float(metrics["delta_r"]))
         summary = {
             "env": config.env,
             "env_steps": int(state.env_steps),
             "wall_s": round(now - t_start, 1),
             "env_steps_per_s": round(sps, 1),
             "eval_distance": eval_dist,
-            "delta_r_train": float(metrics["delta_r"]),
+            # Δr of the training rollouts, mean over the last (up to) 20 train steps
+            "delta_r_train": float(np.mean(recent_dr[-max(1, 20 // config.steps_per_call):])),
             "delta_r_eval": row.get("delta_r_eval", float("nan")),
         }
     summary["resumed_from_env_steps"] = start_steps

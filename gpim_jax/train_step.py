@@ -294,12 +294,12 @@ def make_train_step(config: GPIMConfig, env: GoalEnv):
 
 def make_train_call(config: GPIMConfig, env: GoalEnv, num_steps: int | None = None):
     """A jitted, state-donating call that scans ``num_steps`` train steps (default
-    ``config.steps_per_call``) and returns the state and the last step's metrics."""
+    ``config.steps_per_call``) and returns the state and the metrics averaged over them."""
     n = config.steps_per_call if num_steps is None else num_steps
     train_step = make_train_step(config, env)
 
     def call(state: GPIMState):
         state, metrics = jax.lax.scan(lambda s, _: train_step(s), state, None, length=n)
-        return state, jax.tree_util.tree_map(lambda m: m[-1], metrics)
+        return state, jax.tree_util.tree_map(lambda m: m.mean(0), metrics)
 
     return jax.jit(call, donate_argnums=0)

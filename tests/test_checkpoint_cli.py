@@ -133,3 +133,23 @@ def test_evaluate_prints_json_last_line(trained_run, tmp_path, capsys):
         s = jax.vmap(env.step)(s, a)
     by_hand = np.linalg.norm(np.asarray(jax.vmap(env.goal_view)(s)) - goals, axis=-1) / 10.0
     np.testing.assert_allclose(out["per_goal_normalized_distance"], by_hand, atol=1e-4)
+
+
+def test_cli_resume_continues_the_run(trained_run, tmp_path, capsys):
+    import shutil
+
+    src, cfg, _ = trained_run
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(src, run_dir)
+    _, before = load_run(run_dir)
+    more = 2 * cfg.total_env_steps
+    assert main(["train", "--run-dir", str(run_dir), "--resume", "--total-env-steps", str(more)]) == 0
+    assert "resumed" in capsys.readouterr().out
+    _, after = load_run(run_dir)
+    assert int(after.env_steps) == more
+    steps_done = int(after.train_steps) - int(before.train_steps)
+    assert steps_done == int(before.train_steps)  # doubled the run
+    # optimizer state continued (Adam's count), not restarted
+    assert int(after.theta.critic_opt_state[0].count) == int(after.train_steps) * cfg.updates_per_step
+    # the buffer came back too: 8 steps x 80 transitions fill all 400 slots (a fresh one would hold 320)
+    assert int(before.mu_buffer.size) == 320 and int(after.mu_buffer.size) == 400
