@@ -51,9 +51,10 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}" if abs(x) < 1e4 else f"{x:.3e}"
 
 
-def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=print) -> dict:
+def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None) -> dict:
     """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
     ``curve.png`` under ``run_dir``; returns the summary."""
+    log = log or (lambda line: print(line, flush=True))
     run_dir = Path(run_dir)
     gpim = build(config)
     T = gpim.T
