@@ -96,6 +96,7 @@ class GPIMConfig:
         _check(self.num_skills >= 2, f"num_skills (K) must be >= 2, got {self.num_skills}")
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
+        _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")
         _check(self.total_env_steps > 0, f"total_env_steps must be > 0, got {self.total_env_steps}")
         _check(self.steps_per_call >= 1, f"steps_per_call must be >= 1, got {self.steps_per_call}")
         _check(self.eval_every >= 1, f"eval_every must be >= 1, got {self.eval_every}")

@@ -74,6 +74,7 @@ def _no_compile(caplog, fn):
         (["train", "--env", "nope"], "unknown env 'nope'"),
         (["train", "--total-env-steps", "-5"], "total_env_steps must be > 0"),
         (["train", "--num-skills", "1"], "num_skills (K) must be >= 2"),
+        (["train", "--buffer-size", "0"], "buffer_size must be >= 1"),
         (["train", "--goal-render", "sketch"], "no goal render 'sketch'"),
         (["frobnicate"], "unknown command"),
     ],
