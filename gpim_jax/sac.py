@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Optional
 
+import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
@@ -121,6 +122,10 @@ class SAC:
     def update(self, state: SACState, batch: Transition, key: jax.Array):
         """One SAC gradient step on ``batch``; returns ``(state, metrics)``."""
         cfg = self.config
+        b = batch.reward.shape[0]
+        chex.assert_shape([batch.reward, batch.discount], (b,))
+        chex.assert_shape(batch.action, (b, self.action_size))
+        chex.assert_equal_shape([batch.obs.state, batch.next_obs.state])
         k_next, k_pi = jax.random.split(key)
         alpha = jnp.exp(state.log_alpha)
         params = state.params

@@ -64,7 +64,11 @@ def _no_compile(caplog, fn):
             out = fn()
     finally:
         jax.config.update("jax_log_compiles", False)
-    assert not [r for r in caplog.records if "Compiling" in r.getMessage()], "compiled before failing"
+    import threading
+
+    # only this thread's compiles: orbax may still be finishing a background read of an earlier test
+    me = threading.get_ident()
+    assert not [r for r in caplog.records if r.thread == me and "Compiling" in r.getMessage()], "compiled before failing"
     return out
 
 
