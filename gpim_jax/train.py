@@ -37,8 +37,6 @@ def load_run(run_dir: str | Path, step: Optional[int] = None):
     """``(gpim, state)`` of a run directory's latest (or given) checkpoint."""
     config = checkpoint.read_config(Path(run_dir))
     gpim = build(config)
-    if checkpoint.latest_step(Path(run_dir)) is None and step is None:
-        raise checkpoint.CheckpointError(f"run directory {run_dir} has no checkpoint")
     return gpim, checkpoint.restore(Path(run_dir), abstract_state(gpim), step)
 
 

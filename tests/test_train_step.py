@@ -26,7 +26,7 @@ def test_train_step_compiles_once_and_advances():
     assert jitted._cache_size() == 1
     assert int(state.train_steps) == 6
     assert int(state.env_steps) == 6 * 2 * cfg.num_envs * env.episode_length
-    # both buffers hold all transitions so far (capacity 400 >= 6 * 4 * 20 = 480? no: it wrapped)
+    # 6 steps x 4 envs x 20 steps = 480 transitions per policy: both 400-slot rings are full
     assert int(state.mu_buffer.size) == 400 and int(state.theta_buffer.size) == 400
     assert int(state.mu.steps) == 6 * cfg.updates_per_step == int(state.theta.steps)
     assert all(np.isfinite(float(v)) for v in metrics.values())
