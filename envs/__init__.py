@@ -2,21 +2,35 @@
 
 from __future__ import annotations
 
+import importlib
+
 from envs.base import GoalEnv, GoalSpec
 from envs.nav2d import Nav2D
 
+# name -> "module:Class"; modules are imported on first use
 _REGISTRY = {
-    "nav2d": Nav2D,
+    "nav2d": "envs.nav2d:Nav2D",
+    "colour_shape": "envs.colour_shape:ColourShapeNav",
+    "push": "envs.push:ObjectPush",
+    "grid7": "envs.gridworld:GridNav",
+    "fourrooms": "envs.gridworld:FourRooms",
+    "archery": "envs.archery:Archery",
 }
 
 ENV_NAMES = tuple(sorted(_REGISTRY))
 
 
-def make_env(name: str, **kwargs) -> GoalEnv:
-    """Build the environment called ``name``; a clear one-line error for an unknown name."""
+def env_class(name: str) -> type:
+    """The class of the environment called ``name``; a clear one-line error for an unknown name."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown env {name!r}; known envs: {', '.join(ENV_NAMES)}")
-    return _REGISTRY[name](**kwargs)
+    module, cls = _REGISTRY[name].split(":")
+    return getattr(importlib.import_module(module), cls)
 
 
-__all__ = ["ENV_NAMES", "GoalEnv", "GoalSpec", "make_env", "Nav2D"]
+def make_env(name: str, **kwargs) -> GoalEnv:
+    """Build the environment called ``name``."""
+    return env_class(name)(**kwargs)
+
+
+__all__ = ["ENV_NAMES", "GoalEnv", "GoalSpec", "env_class", "make_env", "Nav2D"]

@@ -11,6 +11,17 @@ Every environment of gpim_jax is a brax ``Env`` (``reset``, ``step``, ``observat
 * ``distance_scale``: the normaliser of the distance metric;
 * ``view_low`` / ``view_high``: the box the views live in;
 * ``episode_length``: the path length T.
+
+Optional parts, with defaults that fit position goals:
+
+* ``discrete_actions``: True when the env takes one of ``action_size`` actions; the policy then
+  hands ``step`` a one-hot vector and the trainer uses discrete SAC;
+* ``goal_distance(achieved_view, goal_view)``: normalised distance (default L2 / ``distance_scale``);
+* ``success(achieved_view, goal_view)``: whether a goal counts as reached (default: none defined);
+* ``goal_sets`` / ``in_goal_set(views, name)``: named subsets of the goal space (e.g. a held-out
+  colour-shape combination) that training can leave out and evaluation can target;
+* ``eval_tasks(key, n, goal_set)``: initial states and goal views for evaluation (default: fresh
+  resets and ``sample_goal_views``).
 """
 
 from __future__ import annotations
@@ -67,6 +78,10 @@ class GoalEnv(Env):
     view_high: Sequence[float] = ()
     render_modes: tuple = ("state",)
     default_render: str = "state"
+    discrete_actions: bool = False
+    goal_sets: tuple = ()  # names accepted by in_goal_set / eval_tasks
+    has_success: bool = False  # True where success() is defined
+    preset: dict = {}  # overrides of GPIMConfig for this env's CPU default (nested dicts for sac, ...)
 
     # -- the goal contract ----------------------------------------------------------------
     def goal_view(self, state: State) -> jax.Array:
@@ -82,6 +97,36 @@ class GoalEnv(Env):
         low = jnp.asarray(self.view_low, jnp.float32)
         high = jnp.asarray(self.view_high, jnp.float32)
         return jax.random.uniform(key, (n, self.view_size), minval=low, maxval=high)
+
+    def goal_distance(self, achieved_view: jax.Array, goal_view: jax.Array) -> jax.Array:
+        """Normalised distance between achieved views and goal views ``[..., d] -> [...]``."""
+        return jnp.linalg.norm(achieved_view - goal_view, axis=-1) / self.distance_scale
+
+    def success(self, achieved_view: jax.Array, goal_view: jax.Array) -> jax.Array:
+        raise NotImplementedError(f"env {self.name!r} defines no success criterion")
+
+    def in_goal_set(self, views: jax.Array, name: str) -> jax.Array:
+        """``[..., d] -> bool[...]``: whether each goal view lies in the named goal set."""
+        self.check_goal_set(name)
+        raise NotImplementedError
+
+    def check_goal_set(self, name: str) -> None:
+        if name not in self.goal_sets:
+            known = ", ".join(self.goal_sets) if self.goal_sets else "none"
+            raise ValueError(f"env {self.name!r} has no goal set {name!r}; known goal sets: {known}")
+
+    def eval_tasks(self, key: jax.Array, n: int, goal_set: Optional[str] = None):
+        """``(initial states [n], goal views [n, d])`` for evaluating π_θ. ``goal_set`` restricts
+        the goals to a named set where the env defines one."""
+        if goal_set is not None:
+            self.check_goal_set(goal_set)
+        k_reset, k_goal = jax.random.split(key)
+        s0 = jax.vmap(self.reset)(jax.random.split(k_reset, n))
+        return s0, self.sample_goal_views(k_goal, n)
+
+    def action_from_policy(self, action: jax.Array) -> jax.Array:
+        """Discrete envs: the index of a one-hot action vector."""
+        return jnp.argmax(action, axis=-1) if self.discrete_actions else action
 
     @property
     def view_size(self) -> int:

@@ -60,16 +60,31 @@ class EncoderConfig:
 
     ``spatial_softmax``: a patch conv, then a spatial soft-argmax per channel, which returns the
     image coordinates where each channel fires: a coordinate-aware feature for position images.
+    ``vae``: the paper's β-VAE disentanglement (§3.3): π_θ reads the posterior mean of
+    E(z|g), and E, D learn from Dis_loss = α·recon + β·KL(E(z|g) ‖ N(0, I)) and from π_θ's Q
+    loss. Ablations: ``vae_alpha=0`` (w/o Rec), ``vae_beta=0`` (w/o KL), ``vae_policy_grad=False``
+    (w/o Pol: no Q-loss gradient into E).
     """
 
-    kind: Literal["auto", "identity", "mlp", "spatial_softmax"] = "auto"
-    channels: int = 16  # spatial_softmax: keypoint channels
-    patch: int = 5  # spatial_softmax: patch conv kernel = stride
+    kind: Literal["auto", "identity", "mlp", "spatial_softmax", "vae"] = "auto"
+    channels: int = 16  # spatial_softmax / vae images: patch-conv channels
+    patch: int = 5  # spatial_softmax / vae images: patch conv kernel = stride
     features: int = 32  # mlp: output width
+    z_dim: int = 2  # vae: dimension of the generative factor z (Table 2: 2 for 2D tasks)
+    vae_alpha: float = 1.0  # vae: weight of the reconstruction term (Table 2: α = 1)
+    vae_beta: float = 1.0  # vae: weight of the KL term
+    vae_policy_grad: bool = True  # vae: π_θ's Q loss trains E too
 
     def __post_init__(self):
+        _check(
+            self.kind in ("auto", "identity", "mlp", "spatial_softmax", "vae"),
+            f"encoder.kind must be auto, identity, mlp, spatial_softmax or vae, got {self.kind!r}",
+        )
         _check(self.channels >= 1, f"encoder.channels must be >= 1, got {self.channels}")
         _check(self.patch >= 1, f"encoder.patch must be >= 1, got {self.patch}")
+        _check(self.z_dim >= 1, f"encoder.z_dim must be >= 1, got {self.z_dim}")
+        _check(self.vae_alpha >= 0, f"encoder.vae_alpha must be >= 0, got {self.vae_alpha}")
+        _check(self.vae_beta >= 0, f"encoder.vae_beta must be >= 0, got {self.vae_beta}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +96,7 @@ class GPIMConfig:
     goal_render: str = "auto"  # the env's render mode for goals; auto = the env's default
     goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
     theta_reward: Literal["discriminator", "constant"] = "discriminator"
+    holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
@@ -107,6 +123,10 @@ class GPIMConfig:
             self.theta_reward in ("discriminator", "constant"),
             f"theta_reward must be discriminator or constant, got {self.theta_reward!r}",
         )
+        _check(
+            not (self.holdout_goals and self.goal_mode == "trajectory"),
+            "holdout_goals needs goal_mode final",
+        )
 
     # -- derived --------------------------------------------------------------------------
     def env_steps_per_train_step(self, episode_length: int) -> int:
@@ -129,12 +149,29 @@ class GPIMConfig:
         return GPIMConfig(**raw)
 
 
-def preset(env: str) -> GPIMConfig:
-    """The CPU default of each environment (the one ``make train ENV=...`` runs)."""
-    if env == "nav2d":
-        return GPIMConfig(env="nav2d")
-    from envs import ENV_NAMES
+def with_overrides(config: GPIMConfig, overrides: dict) -> GPIMConfig:
+    """``config`` with fields replaced; nested dicts update the sub-configs (sac, disc, encoder)."""
+    kw = {}
+    for k, v in overrides.items():
+        if not hasattr(config, k):
+            raise ConfigError(f"unknown config field {k!r}")
+        sub = getattr(config, k)
+        if isinstance(v, dict) and dataclasses.is_dataclass(sub):
+            unknown = set(v) - {f.name for f in dataclasses.fields(sub)}
+            if unknown:
+                raise ConfigError(f"unknown {k} field(s): {', '.join(sorted(unknown))}")
+            v = dataclasses.replace(sub, **v)
+        kw[k] = v
+    return dataclasses.replace(config, **kw)
 
-    if env not in ENV_NAMES:
-        raise ConfigError(f"unknown env {env!r}; known envs: {', '.join(ENV_NAMES)}")
-    return GPIMConfig(env=env)
+
+def preset(env: str) -> GPIMConfig:
+    """The CPU default of each environment (the one ``make train ENV=...`` runs): GPIM's defaults
+    with the env class's ``preset`` overrides."""
+    from envs import env_class
+
+    try:
+        cls = env_class(env)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    return with_overrides(GPIMConfig(env=env), getattr(cls, "preset", {}))

@@ -1,6 +1,8 @@
 """Evaluation: metric I (final-state distance), metric II (trajectory-average distance) and Δr.
 
-Distances are L2 in the env's goal-view space divided by the env's ``distance_scale``. π_θ acts
+Distances are the env's ``goal_distance`` (L2 in goal-view space over ``distance_scale`` unless
+the env says otherwise; :func:`final_distance` and :func:`trajectory_distance` are that default
+written out). π_θ acts
 deterministically (the tanh of its mean) from s̃_0 ~ p_0. Goal g_t is compared with the state
 π_θ reaches by acting on it, s̃_{t+1} — the state its reward r̃_t = log q_φ(ω|s̃_{t+1}) scores.
 """
@@ -27,19 +29,23 @@ def trajectory_distance(achieved: jax.Array, goals: jax.Array, scale: float) -> 
 
 
 def make_evaluate(gpim: GPIM):
-    """``evaluate(state, goal_views, key) -> dict`` for goals ``[N, d]`` (final-state goals) or
-    ``[N, T, d]`` (trajectory goals; requires ``goal_mode='trajectory'``). Jitted."""
-    scale = gpim.env.distance_scale
+    """``evaluate(state, goal_views, key, s0=None) -> dict`` for goals ``[N, d]`` (final-state
+    goals) or ``[N, T, d]`` (trajectory goals; requires ``goal_mode='trajectory'``), from fresh
+    initial states or the given ``s0`` (a batch of N env states, e.g. from ``env.eval_tasks``).
+    Distances are the env's (``env.goal_distance``); ``success`` is there where the env defines
+    one. Jitted."""
+    env = gpim.env
 
-    def evaluate(state: GPIMState, goal_views: jax.Array, key: jax.Array):
+    def evaluate(state: GPIMState, goal_views: jax.Array, key: jax.Array, s0=None):
         tm_views = goal_views if goal_views.ndim == 2 else jnp.swapaxes(goal_views, 0, 1)  # [T, N, d]
-        traj = gpim.rollout_theta(state.theta.params, tm_views, key, deterministic=True)
+        traj = gpim.rollout_theta(state.theta.params, tm_views, key, deterministic=True, s0=s0)
         achieved = jnp.swapaxes(traj.next_view, 0, 1)  # [N, T, d]
-        return {
-            "final": final_distance(achieved, goal_views, scale),
-            "trajectory": trajectory_distance(achieved, goal_views, scale),
-            "achieved": achieved,
-        }
+        held = goal_views if goal_views.ndim == 3 else jnp.broadcast_to(goal_views[:, None], achieved.shape)
+        per_step = env.goal_distance(achieved, held)  # [N, T]
+        out = {"final": per_step[:, -1], "trajectory": per_step.mean(-1), "achieved": achieved}
+        if env.has_success:
+            out["success"] = env.success(achieved[:, -1], held[:, -1])
+        return out
 
     return jax.jit(evaluate)
 
@@ -62,3 +68,8 @@ def make_evaluate_skills(gpim: GPIM, num_goals: int):
 def uniform_goal_views(gpim: GPIM, key: jax.Array, n: int) -> jax.Array:
     """N goals drawn uniformly from the env's goal space (not from π_μ)."""
     return gpim.env.sample_goal_views(key, n)
+
+
+def eval_tasks(gpim: GPIM, key: jax.Array, n: int, goal_set=None):
+    """``(s0, goal_views)``: N evaluation tasks of the env (initial states and goals)."""
+    return jax.jit(lambda k: gpim.env.eval_tasks(k, n, goal_set))(key)

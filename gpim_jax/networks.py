@@ -8,6 +8,7 @@ import distrax
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
@@ -54,6 +55,30 @@ class TwinCritic(nn.Module):
         x = jnp.concatenate([features, action], axis=-1)
         q1 = MLP(self.hidden, out=1)(x)[..., 0]
         q2 = MLP(self.hidden, out=1)(x)[..., 0]
+        return jnp.stack([q1, q2], axis=0)
+
+
+class CategoricalActor(nn.Module):
+    """π(a|features) over discrete actions: returns the logits ``[B, A]``."""
+
+    hidden: Sequence[int]
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, features):
+        return MLP(self.hidden, out=self.num_actions)(features)
+
+
+class TwinDiscreteCritic(nn.Module):
+    """Two Q(features, ·) heads giving a value per action: ``[2, B, A]``."""
+
+    hidden: Sequence[int]
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, features):
+        q1 = MLP(self.hidden, out=self.num_actions)(features)
+        q2 = MLP(self.hidden, out=self.num_actions)(features)
         return jnp.stack([q1, q2], axis=0)
 
 
@@ -113,15 +138,133 @@ class SpatialSoftmaxEncoder(nn.Module):
 
     @nn.compact
     def __call__(self, image):
-        b, h, w, c = image.shape
-        p = self.patch
-        if h % p or w % p:
-            raise ValueError(f"image {h}x{w} is not divisible into {p}x{p} patches")
-        x = image.astype(jnp.float32) * 2.0 - 1.0
-        x = x.reshape(b, h // p, p, w // p, p, c).transpose(0, 1, 3, 2, 4, 5)
-        x = nn.Dense(self.channels)(x.reshape(b, h // p, w // p, p * p * c))
+        x = nn.Dense(self.channels)(patchify(image.astype(jnp.float32) * 2.0 - 1.0, self.patch))
         log_temp = self.param("log_temperature", nn.initializers.constant(jnp.log(0.1)), ())
         return spatial_soft_argmax(x, jnp.exp(log_temp))
+
+
+def patchify(image: jax.Array, patch: int) -> jax.Array:
+    """``[B, H, W, C] -> [B, H/p, W/p, p*p*C]``: the input of a conv with kernel = stride = p."""
+    b, h, w, c = image.shape
+    if h % patch or w % patch:
+        raise ValueError(f"image {h}x{w} is not divisible into {patch}x{patch} patches")
+    x = image.reshape(b, h // patch, patch, w // patch, patch, c).transpose(0, 1, 3, 2, 4, 5)
+    return x.reshape(b, h // patch, w // patch, patch * patch * c)
+
+
+def unpatchify(x: jax.Array, patch: int, channels: int) -> jax.Array:
+    """Inverse of :func:`patchify`: ``[B, h, w, p*p*C] -> [B, h*p, w*p, C]``."""
+    b, h, w, _ = x.shape
+    x = x.reshape(b, h, w, patch, patch, channels).transpose(0, 1, 3, 2, 4, 5)
+    return x.reshape(b, h * patch, w * patch, channels)
+
+
+class ImageBody(nn.Module):
+    """Image -> feature vector for the VAE encoder: a patch conv, then both the spatial
+    soft-argmax keypoints (where things are) and the max over positions (what is there)."""
+
+    channels: int = 16
+    patch: int = 5
+
+    @nn.compact
+    def __call__(self, image):
+        x = patchify(image.astype(jnp.float32) * 2.0 - 1.0, self.patch)
+        x = nn.Dense(self.channels)(x)
+        log_temp = self.param("log_temperature", nn.initializers.constant(jnp.log(0.1)), ())
+        keypoints = spatial_soft_argmax(x, jnp.exp(log_temp))
+        present = jnp.max(nn.relu(x), axis=(1, 2))
+        return jnp.concatenate([keypoints, present], axis=-1)
+
+
+class VAEGoalEncoder(nn.Module):
+    """β-VAE over goals: E(z|g) = N(μ(g), diag σ²(g)), decoder D(g|z).
+
+    ``__call__`` gives π_θ's goal features: the posterior mean μ(g) (with ``stop_gradient`` when
+    ``policy_grad`` is off: the paper's *w/o Pol*). ``loss`` is Dis_loss to minimise,
+    α·recon + β·KL(E(z|g) ‖ N(0, I)), with recon the squared error of D(z) for z ~ E(z|g)
+    (a Gaussian log-likelihood up to constants); α = 0 is *w/o Rec*, β = 0 is *w/o KL*.
+    Images are encoded by :class:`ImageBody` and decoded patch by patch.
+    """
+
+    goal_shape: Sequence[int]
+    z_dim: int = 2
+    hidden: int = 128
+    alpha: float = 1.0
+    beta: float = 1.0
+    policy_grad: bool = True
+    channels: int = 16
+    patch: int = 5
+    low: Optional[Sequence[float]] = None  # vector goals: bounds, rescaled to [-1, 1]
+    high: Optional[Sequence[float]] = None
+
+    has_loss = True
+
+    @property
+    def is_image(self) -> bool:
+        return len(self.goal_shape) == 3
+
+    def setup(self):
+        if self.is_image:
+            self.body = nn.Sequential([ImageBody(self.channels, self.patch), MLP((self.hidden,))])
+        else:
+            self.body = MLP((self.hidden, self.hidden))
+        self.mean_head = nn.Dense(self.z_dim)
+        self.log_var_head = nn.Dense(self.z_dim)
+        if self.is_image:
+            gh, gw = self._grid()
+            self.dec_mlp = MLP((self.hidden,), out=gh * gw * self.channels)
+            self.dec_patch = nn.Dense(self.patch * self.patch * self.goal_shape[-1])
+        else:
+            self.dec_mlp = MLP((self.hidden, self.hidden), out=int(np.prod(self.goal_shape)))
+
+    def _grid(self):
+        return self.goal_shape[0] // self.patch, self.goal_shape[1] // self.patch
+
+    def _prepare(self, goal):
+        goal = goal.astype(jnp.float32)
+        if not self.is_image:
+            if self.low is not None and self.high is not None:
+                low = jnp.asarray(self.low, jnp.float32)
+                high = jnp.asarray(self.high, jnp.float32)
+                goal = 2.0 * (goal - low) / (high - low) - 1.0
+            goal = goal.reshape(goal.shape[:1] + (-1,))
+        return goal
+
+    def encode(self, goal):
+        h = self.body(self._prepare(goal))
+        return self.mean_head(h), jnp.clip(self.log_var_head(h), -10.0, 5.0)
+
+    def decode(self, z):
+        """The reconstruction, in the prepared goal space (images in [0, 1], vectors rescaled)."""
+        x = self.dec_mlp(z)
+        if not self.is_image:
+            return x
+        gh, gw = self._grid()
+        x = nn.relu(x.reshape(z.shape[:1] + (gh, gw, self.channels)))
+        x = self.dec_patch(x)
+        return jax.nn.sigmoid(unpatchify(x, self.patch, self.goal_shape[-1]))
+
+    def __call__(self, goal):
+        mean, _ = self.encode(goal)
+        if self.is_initializing():
+            self.decode(mean)  # create the decoder's parameters too
+        return mean if self.policy_grad else jax.lax.stop_gradient(mean)
+
+    def loss(self, goal, key):
+        """``(Dis_loss, metrics)``, averaged over the batch."""
+        mean, log_var = self.encode(goal)
+        z = mean + jnp.exp(0.5 * log_var) * jax.random.normal(key, mean.shape)
+        target = self._prepare(goal)
+        recon = self.decode(z)
+        rec = jnp.sum((recon - target).reshape(target.shape[0], -1) ** 2, axis=-1).mean()
+        kl = gaussian_kl(mean, log_var).mean()
+        loss = self.alpha * rec + self.beta * kl
+        return loss, {"vae_recon": rec, "vae_kl": kl}
+
+
+def gaussian_kl(mean, log_var):
+    """KL(N(mean, exp(log_var)) ‖ N(0, I)) per sample, summed over the latent dims."""
+    return 0.5 * jnp.sum(jnp.exp(log_var) + mean**2 - 1.0 - log_var, axis=-1)
 
 
 class Discriminator(nn.Module):

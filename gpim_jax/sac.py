@@ -15,6 +15,7 @@ import dataclasses
 from typing import Any, Optional
 
 import chex
+import distrax
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
@@ -22,7 +23,14 @@ import optax
 from flax import struct
 
 from gpim_jax.config import SACConfig
-from gpim_jax.networks import IdentityEncoder, TanhGaussianActor, TwinCritic, tanh_gaussian
+from gpim_jax.networks import (
+    CategoricalActor,
+    IdentityEncoder,
+    TanhGaussianActor,
+    TwinCritic,
+    TwinDiscreteCritic,
+    tanh_gaussian,
+)
 
 
 @struct.dataclass
@@ -90,11 +98,10 @@ class SAC:
         k_enc, k_actor, k_critic = jax.random.split(key, 3)
         encoder_params = self.encoder.init(k_enc, obs.goal)
         features = self.join(obs.state, self.encoder.apply(encoder_params, obs.goal))
-        action = jnp.zeros(features.shape[:1] + (self.action_size,), jnp.float32)
         params = {
             "encoder": encoder_params,
             "actor": self.actor.init(k_actor, features),
-            "critic": self.critic.init(k_critic, features, action),
+            "critic": self.init_critic(k_critic, features),
         }
         log_alpha = jnp.asarray(jnp.log(self.config.alpha), jnp.float32)
         return SACState(
@@ -118,17 +125,44 @@ class SAC:
         features = self.join(obs.state, self.encode_goal(params["encoder"], obs.goal))
         return self.act_from_features(params, features, key, deterministic)
 
+    # -- the parts continuous and discrete SAC do differently ------------------------------
+    def init_critic(self, key, features):
+        action = jnp.zeros(features.shape[:1] + (self.action_size,), jnp.float32)
+        return self.critic.init(key, features, action)
+
+    def q_values(self, critic_params, features, action) -> jax.Array:
+        """Q(s, a) of both heads: ``[2, B]``."""
+        return self.critic.apply(critic_params, features, action)
+
+    def soft_value(self, actor_params, critic_params, features, alpha, key) -> jax.Array:
+        """V(s) = E_{a~π}[min_i Q_i(s, a) − α log π(a|s)], one sampled action: ``[B]``."""
+        mean, log_std = self.actor.apply(actor_params, features)
+        action, logp = tanh_gaussian(mean, log_std).sample_and_log_prob(seed=key)
+        return self.critic.apply(critic_params, features, action).min(axis=0) - alpha * logp
+
+    def actor_objective(self, actor_params, critic_params, features, alpha, key):
+        """``(loss, log π per sample)`` with loss = E[α log π(a|s) − min_i Q_i(s, a)]."""
+        mean, log_std = self.actor.apply(actor_params, features)
+        action, logp = tanh_gaussian(mean, log_std).sample_and_log_prob(seed=key)
+        q = self.critic.apply(critic_params, features, action).min(axis=0)
+        return jnp.mean(alpha * logp - q), logp
+
     # -- learning -------------------------------------------------------------------------
     def update(self, state: SACState, batch: Transition, key: jax.Array):
-        """One SAC gradient step on ``batch``; returns ``(state, metrics)``."""
+        """One SAC gradient step on ``batch``; returns ``(state, metrics)``.
+
+        When the goal encoder has its own loss (the β-VAE's Dis_loss), it is added to the
+        critic loss, so that E learns from both, as in the paper's Eq. 8.
+        """
         cfg = self.config
         b = batch.reward.shape[0]
         chex.assert_shape([batch.reward, batch.discount], (b,))
         chex.assert_shape(batch.action, (b, self.action_size))
         chex.assert_equal_shape([batch.obs.state, batch.next_obs.state])
-        k_next, k_pi = jax.random.split(key)
+        k_next, k_pi, k_enc = jax.random.split(key, 3)
         alpha = jnp.exp(state.log_alpha)
         params = state.params
+        has_enc_loss = getattr(self.encoder, "has_loss", False)
 
         def critic_loss(enc_critic):
             goal_feat = self.encode_goal(enc_critic["encoder"], batch.obs.goal)
@@ -138,24 +172,26 @@ class SAC:
                 next_goal_feat = self.encode_goal(enc_critic["encoder"], batch.next_obs.goal)
             feat = self.join(batch.obs.state, goal_feat)
             next_feat = jax.lax.stop_gradient(self.join(batch.next_obs.state, next_goal_feat))
-            next_mean, next_log_std = self.actor.apply(params["actor"], next_feat)
-            next_action, next_logp = tanh_gaussian(next_mean, next_log_std).sample_and_log_prob(seed=k_next)
-            next_q = self.critic.apply(state.target_params["critic"], next_feat, next_action).min(axis=0)
-            target = batch.reward + batch.discount * cfg.discount * (next_q - alpha * next_logp)
-            q = self.critic.apply(enc_critic["critic"], feat, batch.action)
+            next_v = self.soft_value(params["actor"], state.target_params["critic"], next_feat, alpha, k_next)
+            target = batch.reward + batch.discount * cfg.discount * next_v
+            q = self.q_values(enc_critic["critic"], feat, batch.action)
             loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)[None]) ** 2, axis=0))
-            return loss, (jax.lax.stop_gradient(feat), q.mean())
+            aux = {"q": q.mean(), "q_loss": loss}
+            if has_enc_loss:  # Dis_loss of the goal encoder, on the same goals
+                enc_loss, enc_m = self.encoder.apply(
+                    enc_critic["encoder"], batch.obs.goal, k_enc, method="loss"
+                )
+                loss = loss + enc_loss
+                aux.update(enc_m)
+            return loss, (jax.lax.stop_gradient(feat), aux)
 
         enc_critic = {"encoder": params["encoder"], "critic": params["critic"]}
-        (c_loss, (feat, q_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(enc_critic)
+        (c_loss, (feat, c_aux)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(enc_critic)
         c_updates, critic_opt_state = self.optimizer.update(c_grads, state.critic_opt_state, enc_critic)
         enc_critic = optax.apply_updates(enc_critic, c_updates)
 
         def actor_loss(actor_params):
-            mean, log_std = self.actor.apply(actor_params, feat)
-            action, logp = tanh_gaussian(mean, log_std).sample_and_log_prob(seed=k_pi)
-            q = self.critic.apply(enc_critic["critic"], feat, action).min(axis=0)
-            return jnp.mean(alpha * logp - q), logp
+            return self.actor_objective(actor_params, enc_critic["critic"], feat, alpha, k_pi)
 
         (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
         a_updates, actor_opt_state = self.optimizer.update(a_grads, state.actor_opt_state, params["actor"])
@@ -179,10 +215,58 @@ class SAC:
             steps=state.steps + 1,
         )
         metrics = {
-            "critic_loss": c_loss,
+            "critic_loss": c_aux.pop("q_loss"),
             "actor_loss": a_loss,
-            "q": q_mean,
             "entropy": -logp.mean(),
             "alpha": jnp.exp(log_alpha),
+            **c_aux,
         }
         return new_state, metrics
+
+
+@dataclasses.dataclass(frozen=True)
+class DiscreteSAC(SAC):
+    """Soft actor-critic over ``action_size`` discrete actions, with the same state and update
+    as :class:`SAC`. Actions travel as one-hot vectors; the policy is categorical and the
+    critics give Q for every action, so the soft value and the actor loss are exact sums over
+    actions instead of sampled (Christodoulou, 2019)."""
+
+    @property
+    def actor(self) -> CategoricalActor:
+        return CategoricalActor((self.config.hidden,) * self.config.layers, self.action_size)
+
+    @property
+    def critic(self) -> TwinDiscreteCritic:
+        return TwinDiscreteCritic((self.config.hidden,) * self.config.layers, self.action_size)
+
+    @property
+    def target_entropy(self) -> float:
+        te = self.config.target_entropy
+        return float(0.5 * jnp.log(self.action_size) if te is None else te)
+
+    def init_critic(self, key, features):
+        return self.critic.init(key, features)
+
+    def q_values(self, critic_params, features, action) -> jax.Array:
+        return jnp.sum(self.critic.apply(critic_params, features) * action[None], axis=-1)
+
+    def soft_value(self, actor_params, critic_params, features, alpha, key) -> jax.Array:
+        logits = self.actor.apply(actor_params, features)
+        p, logp = jax.nn.softmax(logits), jax.nn.log_softmax(logits)
+        q = self.critic.apply(critic_params, features).min(axis=0)
+        return jnp.sum(p * (q - alpha * logp), axis=-1)
+
+    def actor_objective(self, actor_params, critic_params, features, alpha, key):
+        logits = self.actor.apply(actor_params, features)
+        p, logp = jax.nn.softmax(logits), jax.nn.log_softmax(logits)
+        q = jax.lax.stop_gradient(self.critic.apply(critic_params, features).min(axis=0))
+        loss = jnp.mean(jnp.sum(p * (alpha * logp - q), axis=-1))
+        return loss, jnp.sum(p * logp, axis=-1)  # E_π[log π] = −entropy, per sample
+
+    def act_from_features(self, params, features, key, deterministic: bool = False) -> jax.Array:
+        logits = self.actor.apply(params["actor"], features)
+        if deterministic:
+            index = jnp.argmax(logits, axis=-1)
+        else:
+            index = distrax.Categorical(logits=logits).sample(seed=key)
+        return jax.nn.one_hot(index, self.action_size)

@@ -18,7 +18,7 @@ import numpy as np
 from envs import make_env
 from gpim_jax import checkpoint
 from gpim_jax.config import GPIMConfig
-from gpim_jax.evaluate import make_evaluate, make_evaluate_skills, uniform_goal_views
+from gpim_jax.evaluate import eval_tasks, make_evaluate, make_evaluate_skills
 from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call
 
 EVAL_KEY_OFFSET = 10_000  # eval goals come from PRNGKey(seed + offset): fixed for a run
@@ -40,9 +40,10 @@ def load_run(run_dir: str | Path, step: Optional[int] = None):
     return gpim, checkpoint.restore(Path(run_dir), abstract_state(gpim), step)
 
 
-def eval_goal_views(gpim: GPIM) -> jax.Array:
+def eval_goal_tasks(gpim: GPIM, goal_set=None):
+    """The run's fixed evaluation tasks ``(s0, goal_views)`` from the env's goal space."""
     key = jax.random.PRNGKey(gpim.config.seed + EVAL_KEY_OFFSET)
-    return uniform_goal_views(gpim, key, gpim.config.num_eval_goals)
+    return eval_tasks(gpim, key, gpim.config.num_eval_goals, goal_set)
 
 
 def _fmt(x: float) -> str:
@@ -77,19 +78,29 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     call = make_train_call(config, gpim.env)
     evaluate = make_evaluate(gpim)
     evaluate_skills = make_evaluate_skills(gpim, config.num_eval_goals)
-    goals = eval_goal_views(gpim)
+    tasks = eval_goal_tasks(gpim)
+    held_tasks = eval_goal_tasks(gpim, config.holdout_goals) if config.holdout_goals else None
     history_path = run_dir / "history.jsonl"
     eval_every_calls = max(1, config.eval_every // config.steps_per_call)
     ckpt_every_calls = max(1, config.checkpoint_every // config.steps_per_call)
 
-    def run_eval(state: GPIMState, i: int):
-        """(distance on uniform goals, Δr on π_μ's deterministic goals). Trajectory goals have no
-        env-independent uniform distribution: there the first figure is Δr's metric II too."""
+    def run_eval(state: GPIMState, i: int) -> dict:
+        """Distance (and success, where the env defines it) on the env's evaluation goals, on
+        the held-out goals if any, and Δr on π_μ's deterministic goals. Trajectory goals have no
+        env-independent uniform distribution: there the distance is Δr's metric II too."""
         key = jax.random.fold_in(jax.random.PRNGKey(config.seed + EVAL_KEY_OFFSET + 1), i)
         dr = float(evaluate_skills(state, jax.random.fold_in(key, 1)).mean())
         if gpim.trajectory_goals:
-            return dr, dr
-        return float(evaluate(state, goals, key)["final"].mean()), dr
+            return {"eval_distance": dr, "delta_r_eval": dr}
+        out = {"delta_r_eval": dr}
+        for prefix, t in (("eval", tasks), ("heldout", held_tasks)):
+            if t is None:
+                continue
+            r = evaluate(state, t[1], key, t[0])
+            out[f"{prefix}_distance"] = float(r["final"].mean())
+            if "success" in r:
+                out[f"{prefix}_success"] = float(r["success"].mean())
+        return out
 
     t_start = time.time()
     t_first = None
@@ -98,6 +109,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     call_i = int(state.train_steps) // config.steps_per_call
     summary: dict = {}
     recent_dr: list = []
+    last_eval: dict = {}
     while int(state.train_steps) < total_steps:
         state, metrics = call(state)
         metrics = jax.device_get(metrics)
@@ -110,9 +122,10 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
                "time_s": round(now - t_start, 2), **{k: float(v) for k, v in metrics.items()}}
         last = int(state.train_steps) >= total_steps
         if call_i % eval_every_calls == 0 or last:
-            eval_dist, dr_eval = run_eval(state, call_i)
-            row["eval_distance"] = eval_dist
-            row["delta_r_eval"] = dr_eval
+            ev = run_eval(state, call_i)
+            row.update(ev)
+            eval_dist = ev["eval_distance"]
+            last_eval = ev
         with open(history_path, "a") as f:
             f.write(json.dumps(row) + "\n")
         done_since = int(state.env_steps) - steps_at_first
@@ -122,6 +135,8 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
             f"q_mu {_fmt(metrics['mu/critic_loss'])} q_theta {_fmt(metrics['theta/critic_loss'])} "
             f"disc {_fmt(metrics['disc_loss'])} (acc {metrics['disc_accuracy']:.2f})  "
             f"Δr {metrics['delta_r']:.3f}  eval {eval_dist:.3f}"
+            + (f" success {last_eval['eval_success']:.2f}" if "eval_success" in last_eval else "")
+            + (f" held-out {last_eval['heldout_success']:.2f}" if "heldout_success" in last_eval else "")
         )
         if call_i % ckpt_every_calls == 0 or last:
             checkpoint.save(run_dir, state, int(state.train_steps))
@@ -137,7 +152,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
             "eval_distance": eval_dist,
             # Δr of the training rollouts, mean over the last (up to) 20 train steps
             "delta_r_train": float(np.mean(recent_dr[-max(1, 20 // config.steps_per_call):])),
-            "delta_r_eval": row.get("delta_r_eval", float("nan")),
+            **last_eval,
         }
     summary["resumed_from_env_steps"] = start_steps
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))

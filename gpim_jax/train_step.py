@@ -30,9 +30,9 @@ from envs.base import GoalEnv
 from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
 from gpim_jax.config import ConfigError, GPIMConfig
 from gpim_jax.discriminator import Discriminator, DiscState
-from gpim_jax.networks import IdentityEncoder, MLPEncoder, SpatialSoftmaxEncoder
+from gpim_jax.networks import IdentityEncoder, MLPEncoder, SpatialSoftmaxEncoder, VAEGoalEncoder
 from gpim_jax.rollout import Trajectory, flatten_time, reset_batch, rollout
-from gpim_jax.sac import SAC, Obs, SACState, Transition
+from gpim_jax.sac import SAC, DiscreteSAC, Obs, SACState, Transition
 
 
 @struct.dataclass
@@ -63,6 +63,16 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
             raise ConfigError(f"encoder spatial_softmax needs image goals, got {render_mode!r} goals")
         e = config.encoder
         return SpatialSoftmaxEncoder(channels=e.channels, patch=e.patch)
+    if kind == "vae":
+        e = config.encoder
+        if spec.kind == "image" and (spec.shape[0] % e.patch or spec.shape[1] % e.patch):
+            raise ConfigError(f"encoder.patch {e.patch} does not divide the {spec.shape[:2]} goal image")
+        return VAEGoalEncoder(
+            goal_shape=tuple(spec.shape), z_dim=e.z_dim, hidden=config.sac.hidden,
+            alpha=e.vae_alpha, beta=e.vae_beta, policy_grad=e.vae_policy_grad,
+            channels=e.channels, patch=e.patch,
+            low=None if spec.kind == "image" else spec.low, high=None if spec.kind == "image" else spec.high,
+        )
     raise ConfigError(f"unknown encoder kind {kind!r}")
 
 
@@ -81,9 +91,12 @@ class GPIM:
         object.__setattr__(self, "render_mode", mode)
         object.__setattr__(self, "goal_spec", self.env.goal_spec(mode))
         cfg = self.config
-        object.__setattr__(self, "mu_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder()))
+        if cfg.holdout_goals:
+            self.env.check_goal_set(cfg.holdout_goals)
+        sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
+        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, IdentityEncoder()))
         encoder = make_goal_encoder(cfg, self.env, mode)
-        object.__setattr__(self, "theta_sac", SAC(cfg.sac, self.env.action_size, encoder))
+        object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder))
         object.__setattr__(
             self, "disc", Discriminator(cfg.disc, cfg.num_skills, self.env.view_low, self.env.view_high)
         )
@@ -155,11 +168,13 @@ class GPIM:
             return mu_traj.next_view  # g_t = Render(s_{t+1})
         return mu_traj.next_view[-1]  # g = Render(s_T)
 
-    def rollout_theta(self, params, goal_views, key, deterministic=False) -> Trajectory:
-        """Roll π_θ from fresh s̃_0 ~ p_0, conditioned on goals rendered from ``goal_views``."""
+    def rollout_theta(self, params, goal_views, key, deterministic=False, s0=None) -> Trajectory:
+        """Roll π_θ from fresh s̃_0 ~ p_0 (or the given initial states ``s0``), conditioned on
+        goals rendered from ``goal_views``."""
         k_reset, k_roll = jax.random.split(key)
         n = goal_views.shape[-2]
-        s0 = reset_batch(self.env, k_reset, n)
+        if s0 is None:
+            s0 = reset_batch(self.env, k_reset, n)
         sac = self.theta_sac
         if self.trajectory_goals:
 
@@ -178,11 +193,20 @@ class GPIM:
 
     def goal_distance(self, theta_traj: Trajectory, goal_views) -> jax.Array:
         """Normalised distance of π_θ to its goals, per env: final state (final mode) or
-        trajectory average of ‖view(s̃_{t+1}) − g_t‖ (trajectory mode)."""
-        scale = self.env.distance_scale
+        trajectory average of the env's distance between view(s̃_{t+1}) and g_t (trajectory)."""
         if self.trajectory_goals:
-            return jnp.linalg.norm(theta_traj.next_view - goal_views, axis=-1).mean(0) / scale
-        return jnp.linalg.norm(theta_traj.next_view[-1] - goal_views, axis=-1) / scale
+            return self.env.goal_distance(theta_traj.next_view, goal_views).mean(0)
+        return self.env.goal_distance(theta_traj.next_view[-1], goal_views)
+
+    def hold_out(self, goal_views, skill, key):
+        """Replace the goals that lie in ``config.holdout_goals`` (and their skills) by goals of
+        the same batch that do not, so that π_θ never trains on the held-out set."""
+        if not self.config.holdout_goals:
+            return goal_views, skill
+        allowed = ~self.env.in_goal_set(goal_views, self.config.holdout_goals)
+        other = jax.random.categorical(key, jnp.where(allowed, 0.0, -jnp.inf), shape=allowed.shape)
+        src = jnp.where(allowed | ~allowed.any(), jnp.arange(allowed.shape[0]), other)
+        return goal_views[src], skill[src]
 
     # -- replay ---------------------------------------------------------------------------
     def _items(self, traj: Trajectory, skill):
@@ -234,6 +258,7 @@ class GPIM:
     def train_step(self, state: GPIMState):
         cfg = self.config
         key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
+        k_hold = jax.random.fold_in(k_theta, 1)
 
         # 2. ω ~ p(ω)
         skill = jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills)
@@ -241,11 +266,12 @@ class GPIM:
         mu_traj = self.rollout_mu(state.mu.params, skill, k_mu)
         # Render goals from the states π_μ reached
         goal_views = self.goal_views_from(mu_traj)
+        theta_views, theta_skill = self.hold_out(goal_views, skill, k_hold)
         # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
-        theta_traj = self.rollout_theta(state.theta.params, goal_views, k_theta)
+        theta_traj = self.rollout_theta(state.theta.params, theta_views, k_theta)
 
         mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
-        theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, skill, goal_views))
+        theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, theta_skill, theta_views))
 
         def update(carry, k):
             mu, theta, disc = carry
@@ -265,8 +291,8 @@ class GPIM:
         )
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, mu_traj.next_view, skill[None]).mean()
-        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, skill[None]).mean()
-        metrics["delta_r"] = self.goal_distance(theta_traj, goal_views).mean()
+        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, theta_skill[None]).mean()
+        metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
 
         new_state = GPIMState(
             mu=mu,

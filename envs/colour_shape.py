@@ -1,0 +1,214 @@
+"""Colour-shape navigation: go to the object whose colour and shape the goal names.
+
+A point agent moves in the continuous square [0, 10]² (actions are displacements in [-1, 1]²,
+path length 20, start at (5, 5) plus small noise, as in :mod:`envs.nav2d`). Each episode places
+three objects with three distinct colour-shape combinations (colours red, blue × shapes circle,
+square: 4 combinations, as in the paper's Fig. 5a) at fresh positions, at least 1.6 apart. One of
+them is the target of the goal; the other two are distractors. π_θ's episode has its own fresh
+layout (s̃_0 ~ p_0), so a goal names an object that is there in 3 of 4 episodes.
+
+* Observation: the agent's position and, per object, its offset from the agent and its colour
+  and shape one-hots (20 floats).
+* Goal view (what q_φ sees, where distance is measured): the agent's distance to the object of
+  each of the 4 combinations, 15 for a combination not in the episode. It holds no absolute
+  position, so π_μ's skills can only differ in *which object* they reach.
+* Render of a state π_μ reached: the colour-shape code of the object nearest to the agent,
+  as one-hot colour + one-hot shape (``code``, a text-like goal, 4 floats), or as a 50×50×3
+  image of that shape in its colour on a plain background (``image``: grey; ``image_white``:
+  white, the paper's generalisation test trains on grey and tests on white).
+* Success: the agent ends within 1 unit of the goal's object. Distance: the agent's distance to
+  it over 10.
+* Goal set ``blue_circle``: goals naming the blue circle (left out of training, then tested).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+
+from envs.base import GoalEnv, GoalSpec, State, fix_dtypes
+
+COLOURS = ("red", "blue")
+SHAPES = ("circle", "square")
+RGB = ((0.85, 0.1, 0.1), (0.1, 0.2, 0.9))
+BACKGROUNDS = {"grey": (0.5, 0.5, 0.5), "white": (1.0, 1.0, 1.0)}
+NUM_COMBOS = len(COLOURS) * len(SHAPES)
+NUM_OBJECTS = 3
+ABSENT = 15.0  # the goal-view distance of a combination that is not in the episode
+IMAGE_SIZE = 50
+
+
+def combo_index(colour: str, shape: str) -> int:
+    return COLOURS.index(colour) * len(SHAPES) + SHAPES.index(shape)
+
+
+BLUE_CIRCLE = combo_index("blue", "circle")
+
+
+def combo_code(combo: jax.Array) -> jax.Array:
+    """Combination index -> one-hot colour (3) ++ one-hot shape (3)."""
+    colour, shape = combo // len(SHAPES), combo % len(SHAPES)
+    return jnp.concatenate([jax.nn.one_hot(colour, len(COLOURS)), jax.nn.one_hot(shape, len(SHAPES))])
+
+
+def shape_image(combo: jax.Array, background=(0.5, 0.5, 0.5), size: int = IMAGE_SIZE) -> jax.Array:
+    """A ``[size, size, 3]`` image of the combination's shape, in its colour, centred on a plain
+    background. Edges are soft (a sigmoid of the signed distance), so the render is smooth."""
+    colour, shape = combo // len(SHAPES), combo % len(SHAPES)
+    c = (jnp.arange(size, dtype=jnp.float32) + 0.5) / size * 2.0 - 1.0  # pixel centres in [-1, 1]
+    x = c[None, :]
+    y = -c[:, None]
+    r = 0.6
+    sd_circle = jnp.sqrt(x**2 + y**2) - r
+    sd_square = jnp.maximum(jnp.abs(x), jnp.abs(y)) - 0.8 * r
+    sd = jnp.stack([sd_circle, sd_square])[shape]
+    mask = jax.nn.sigmoid(-sd * size / 2.0)[..., None]  # ~1 px soft edge
+    fg = jnp.asarray(RGB, jnp.float32)[colour]
+    bg = jnp.asarray(background, jnp.float32)
+    return bg + mask * (fg - bg)
+
+
+class ColourShapeNav(GoalEnv):
+    name = "colour_shape"
+    render_modes = ("code", "image", "image_white")
+    default_render = "code"
+    goal_sets = ("blue_circle",)
+    has_success = True
+    success_radius = 1.0
+    preset = {
+        "num_skills": NUM_COMBOS,
+        "total_env_steps": 1_280_000,
+        "eval_every": 20,
+    }
+
+    def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1):
+        self.size = float(size)
+        self.episode_length = int(episode_length)
+        self.start_noise = float(start_noise)
+        self.distance_scale = self.size
+        self.view_low = (0.0,) * NUM_COMBOS
+        self.view_high = (ABSENT,) * NUM_COMBOS
+
+    # -- brax Env -------------------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return 2 + NUM_OBJECTS * (2 + len(COLOURS) + len(SHAPES))
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    def _layout(self, key):
+        """Three distinct combinations and positions: distinct cells of a 4×4 grid over [1.5, 8.5]²,
+        jittered by up to 0.35, so objects are at least 1.63 apart."""
+        k_combo, k_cell, k_jit = jax.random.split(key, 3)
+        combos = jax.random.permutation(k_combo, NUM_COMBOS)[:NUM_OBJECTS]
+        cells = jax.random.permutation(k_cell, 16)[:NUM_OBJECTS]
+        centres = jnp.linspace(1.5, 8.5, 4)
+        pos = jnp.stack([centres[cells % 4], centres[cells // 4]], axis=-1)
+        pos = pos + jax.random.uniform(k_jit, pos.shape, minval=-0.35, maxval=0.35)
+        return combos.astype(jnp.int32), pos
+
+    def _obs(self, agent, combos, obj_pos):
+        offsets = (obj_pos - agent[None]) / self.size
+        colour = jax.nn.one_hot(combos // len(SHAPES), len(COLOURS))
+        shape = jax.nn.one_hot(combos % len(SHAPES), len(SHAPES))
+        per_obj = jnp.concatenate([offsets, colour, shape], axis=-1)
+        return jnp.concatenate([agent / (0.5 * self.size) - 1.0, per_obj.reshape(-1)])
+
+    def state_from_layout(self, agent, combos, obj_pos) -> State:
+        """An env state with the given agent position and objects (for tests and eval tasks)."""
+        pipeline = {"agent": agent, "combos": combos, "obj_pos": obj_pos}
+        state = State(
+            pipeline_state=pipeline,
+            obs=self._obs(agent, combos, obj_pos),
+            reward=jnp.zeros(()),
+            done=jnp.zeros(()),
+            metrics={},
+            info={},
+        )
+        return fix_dtypes(state)
+
+    def reset(self, rng: jax.Array) -> State:
+        k_agent, k_layout = jax.random.split(rng)
+        agent = jnp.full((2,), 0.5 * self.size)
+        agent = agent + jax.random.uniform(k_agent, (2,), minval=-1.0, maxval=1.0) * self.start_noise
+        combos, obj_pos = self._layout(k_layout)
+        return self.state_from_layout(agent, combos, obj_pos)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        p = state.pipeline_state
+        agent = jnp.clip(p["agent"] + jnp.clip(action, -1.0, 1.0), 0.0, self.size)
+        return state.replace(
+            pipeline_state={**p, "agent": agent}, obs=self._obs(agent, p["combos"], p["obj_pos"])
+        )
+
+    # -- goal contract --------------------------------------------------------------------
+    def goal_view(self, state: State) -> jax.Array:
+        p = state.pipeline_state
+        dist = jnp.linalg.norm(p["obj_pos"] - p["agent"][None], axis=-1)  # [3]
+        view = jnp.full((NUM_COMBOS,), ABSENT, jnp.float32)
+        return view.at[p["combos"]].set(jnp.minimum(dist, ABSENT))
+
+    @staticmethod
+    def goal_combo(view: jax.Array) -> jax.Array:
+        """The combination a view renders to: the nearest object's."""
+        return jnp.argmin(view, axis=-1)
+
+    def render_goal(self, view: jax.Array, mode: str = "code") -> jax.Array:
+        combo = self.goal_combo(view)
+        if mode == "code":
+            return combo_code(combo)
+        if mode == "image":
+            return shape_image(combo, BACKGROUNDS["grey"])
+        if mode == "image_white":
+            return shape_image(combo, BACKGROUNDS["white"])
+        raise ValueError(f"colour_shape has no goal render {mode!r}")
+
+    def goal_spec(self, mode: str) -> GoalSpec:
+        self.check_render_mode(mode)
+        if mode in ("image", "image_white"):
+            return GoalSpec(shape=(IMAGE_SIZE, IMAGE_SIZE, 3), kind="image")
+        n = len(COLOURS) + len(SHAPES)
+        return GoalSpec(shape=(n,), kind="vector", low=(0.0,) * n, high=(1.0,) * n)
+
+    def goal_distance(self, achieved_view, goal_view):
+        combo = jnp.broadcast_to(self.goal_combo(goal_view), achieved_view.shape[:-1])
+        d = jnp.take_along_axis(achieved_view, combo[..., None], axis=-1)[..., 0]
+        return d / self.distance_scale
+
+    def success(self, achieved_view, goal_view):
+        return self.goal_distance(achieved_view, goal_view) * self.distance_scale <= self.success_radius
+
+    def in_goal_set(self, views, name: str):
+        self.check_goal_set(name)
+        return self.goal_combo(views) == BLUE_CIRCLE
+
+    def view_of_combo(self, combo: jax.Array) -> jax.Array:
+        """A goal view that renders to ``combo`` (distance 0 to it, the others absent)."""
+        return jnp.where(jnp.arange(NUM_COMBOS) == combo[..., None], 0.0, ABSENT).astype(jnp.float32)
+
+    def sample_goal_views(self, key, n):
+        return self.view_of_combo(jax.random.randint(key, (n,), 0, NUM_COMBOS))
+
+    def eval_tasks(self, key: jax.Array, n: int, goal_set: Optional[str] = None):
+        """Fresh layouts, the goal naming one of their three objects at random; with
+        ``goal_set="blue_circle"`` one object of every layout is the blue circle, and it is the goal."""
+        if goal_set is not None:
+            self.check_goal_set(goal_set)
+        k_reset, k_pick = jax.random.split(key)
+        s0 = jax.vmap(self.reset)(jax.random.split(k_reset, n))
+        combos = s0.pipeline_state["combos"]  # [n, 3]
+        if goal_set == "blue_circle":
+            has = (combos == BLUE_CIRCLE).any(-1)
+            combos = combos.at[:, 0].set(jnp.where(has, combos[:, 0], BLUE_CIRCLE))
+            s0 = jax.vmap(self.state_from_layout)(
+                s0.pipeline_state["agent"], combos, s0.pipeline_state["obj_pos"]
+            )
+            target = jnp.full((n,), BLUE_CIRCLE)
+        else:
+            pick = jax.random.randint(k_pick, (n,), 0, NUM_OBJECTS)
+            target = jnp.take_along_axis(combos, pick[:, None], axis=1)[:, 0]
+        return s0, self.view_of_combo(target)

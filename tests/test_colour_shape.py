@@ -1,0 +1,96 @@
+"""Colour-shape navigation: render, goal spec, distance/success, the held-out goal set."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import tiny_config
+from envs import make_env
+from envs.colour_shape import ABSENT, BLUE_CIRCLE, combo_index
+from gpim_jax.train_step import GPIM, init_state, make_train_call
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env("colour_shape")
+
+
+def _state(env, agent, names, pos):
+    combos = jnp.array([combo_index(*n.split("_")) for n in names], jnp.int32)
+    return env.state_from_layout(jnp.asarray(agent, jnp.float32), combos, jnp.asarray(pos, jnp.float32))
+
+
+def test_view_is_distance_per_combination_and_code_names_the_nearest_object(env):
+    s = _state(env, [2.0, 2.0], ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
+    view = np.asarray(env.goal_view(s))
+    want = np.full(4, ABSENT)
+    want[combo_index("red", "square")] = 1.0
+    want[combo_index("blue", "circle")] = 6.0
+    want[combo_index("blue", "square")] = 5.0
+    np.testing.assert_allclose(view, want, atol=1e-5)  # red circle is absent
+    code = np.asarray(jax.jit(lambda v: env.render_goal(v, "code"))(jnp.asarray(view)))
+    np.testing.assert_array_equal(code, [1, 0, 0, 1])  # colour red, shape square
+    # after walking to the blue circle, the code is blue circle
+    for _ in range(6):
+        s = env.step(s, jnp.array([1.0, 0.0]))
+    np.testing.assert_array_equal(np.asarray(env.render_goal(env.goal_view(s), "code")), [0, 1, 1, 0])
+
+
+def test_render_is_deterministic_and_goal_spec_matches_what_pi_theta_gets(env):
+    views = jax.vmap(env.goal_view)(jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 6)))
+    for mode in env.render_modes:
+        g = GPIM(tiny_config(env="colour_shape", goal_render=mode), env)
+        a, b = np.asarray(jax.jit(g.render)(views)), np.asarray(jax.jit(g.render)(views))
+        np.testing.assert_array_equal(a, b)
+        assert a.shape[1:] == tuple(g.goal_spec.shape) and str(a.dtype) == g.goal_spec.dtype
+    img_grey = np.asarray(env.render_goal(views[0], "image"))
+    img_white = np.asarray(env.render_goal(views[0], "image_white"))
+    np.testing.assert_allclose(img_grey[0, 0], 0.5, atol=1e-4)
+    np.testing.assert_allclose(img_white[0, 0], 1.0, atol=1e-4)
+    np.testing.assert_allclose(img_grey[25, 25], img_white[25, 25], atol=1e-3)  # same shape, same colour
+
+
+def test_distance_and_success_hand_computed(env):
+    goal = env.view_of_combo(jnp.int32(combo_index("blue", "square")))
+    achieved = jnp.array([[ABSENT, 3.0, 0.5, 4.0], [ABSENT, 3.0, 0.5, 0.8]])
+    # distance of the agent to the goal's object (blue square = index 3) over 10
+    np.testing.assert_allclose(np.asarray(env.goal_distance(achieved, goal)), [0.4, 0.08], atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(env.success(achieved, goal)), [False, True])
+
+
+def test_eval_tasks_hold_their_target_and_blue_circle_set(env):
+    s0, gv = env.eval_tasks(jax.random.PRNGKey(3), 64)
+    target = np.asarray(gv.argmin(-1))
+    combos = np.asarray(s0.pipeline_state["combos"])
+    assert all(t in c for t, c in zip(target, combos))  # the goal's object is in the layout
+    assert len(set(target.tolist())) == 4
+    s0, gv = env.eval_tasks(jax.random.PRNGKey(3), 64, "blue_circle")
+    assert np.all(np.asarray(gv.argmin(-1)) == BLUE_CIRCLE)
+    assert all(BLUE_CIRCLE in c for c in np.asarray(s0.pipeline_state["combos"]))
+    for c in np.asarray(s0.pipeline_state["combos"]):
+        assert len(set(c.tolist())) == 3  # still three distinct combinations
+    with pytest.raises(ValueError, match="no goal set"):
+        env.eval_tasks(jax.random.PRNGKey(0), 4, "green_triangle")
+
+
+def test_held_out_goals_never_reach_pi_theta(env):
+    cfg = tiny_config(env="colour_shape", num_skills=4, num_envs=16, holdout_goals="blue_circle",
+                      buffer_size=16 * 20 * 2)
+    state = init_state(cfg, env)
+    call = make_train_call(cfg, env)
+    state, _ = call(state)
+    mu_goal = np.asarray(state.mu_buffer.data["next_view"]).argmin(-1)
+    th_goal = np.asarray(state.theta_buffer.data["goal_view"]).argmin(-1)
+    filled = np.asarray(state.theta_buffer.data["done"]).shape[0]
+    assert filled and (mu_goal == BLUE_CIRCLE).any()  # π_μ does reach the blue circle ...
+    assert not (th_goal == BLUE_CIRCLE).any()  # ... but π_θ is never asked to
+
+
+def test_holdout_needs_a_known_goal_set():
+    from gpim_jax.train import build
+
+    with pytest.raises(ValueError, match="no goal set"):
+        build(tiny_config(env="colour_shape", holdout_goals="magenta"))
+    with pytest.raises(ValueError, match="no goal set"):
+        build(tiny_config(env="nav2d", holdout_goals="blue_circle"))
