@@ -175,3 +175,13 @@ class Archery(GoalEnv):
     def success(self, achieved_view: jax.Array, goal_view: jax.Array) -> jax.Array:
         """The arrow hit the target: it landed within ``success_radius`` of it."""
         return jnp.abs(achieved_view[..., 0] - goal_view[..., 0]) <= self.success_radius
+
+
+class ArcheryStochastic(Archery):
+    """``Archery(stochastic=True)`` under its own class, for a registry entry such as
+    ``"archery_stochastic": "envs.archery:ArcheryStochastic"`` (``make_env`` passes no flags)."""
+
+    name = "archery_stochastic"
+
+    def __init__(self, stochastic: bool = True, **kwargs):
+        super().__init__(stochastic=stochastic, **kwargs)

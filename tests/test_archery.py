@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from envs import make_env
-from envs.archery import IMAGE_HEIGHT, IMAGE_WIDTH, Archery
+from envs.archery import IMAGE_HEIGHT, IMAGE_WIDTH, Archery, ArcheryStochastic
 from gpim_jax.config import preset
 from gpim_jax.train_step import GPIM, init_state, make_train_step
 from tests.conftest import tiny_config
@@ -46,7 +46,8 @@ def _shoot(env, actions, seed=0, n=4000):
 def test_registry_and_preset():
     env = make_env("archery")
     assert isinstance(env, Archery) and not env.stochastic and env.episode_length == 1
-    assert Archery(stochastic=True).stochastic
+    assert Archery(stochastic=True).stochastic and ArcheryStochastic().stochastic
+    assert ArcheryStochastic.preset == Archery.preset
     cfg = preset("archery")
     assert cfg.env == "archery" and 8 <= cfg.num_skills <= 16 and cfg.num_envs == 64
     assert env.view_low == (-5.0,) and env.view_high == (5.0,) and env.distance_scale == 10.0
