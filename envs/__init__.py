@@ -15,6 +15,7 @@ _REGISTRY = {
     "grid7": "envs.gridworld:GridNav",
     "fourrooms": "envs.gridworld:FourRooms",
     "archery": "envs.archery:Archery",
+    "archery_stochastic": "envs.archery:ArcheryStochastic",
 }
 
 ENV_NAMES = tuple(sorted(_REGISTRY))

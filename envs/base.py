@@ -16,6 +16,9 @@ Optional parts, with defaults that fit position goals:
 
 * ``discrete_actions``: True when the env takes one of ``action_size`` actions; the policy then
   hands ``step`` a one-hot vector and the trainer uses discrete SAC;
+* ``disc_features(view)`` / ``disc_feature_bounds``: what q_φ sees of a view (default: the view
+  itself, within ``view_low`` / ``view_high``), for envs whose view holds more than the skills
+  should be told apart by;
 * ``goal_distance(achieved_view, goal_view)``: normalised distance (default L2 / ``distance_scale``);
 * ``success(achieved_view, goal_view)``: whether a goal counts as reached (default: none defined);
 * ``goal_sets`` / ``in_goal_set(views, name)``: named subsets of the goal space (e.g. a held-out
@@ -49,7 +52,7 @@ class GoalSpec:
 
 
 def fix_dtypes(tree):
-    """Cast every leaf to a fixed, strong dtype (float32 / int32 / bool).
+    """Cast every leaf to a fixed, strong dtype (float32 / int32 / uint32 / bool).
 
     ``reset`` often builds weak-typed arrays while ``step`` returns strong ones; a scanned
     rollout whose carry changes type retraces. Casting the reset state keeps one trace.
@@ -61,6 +64,8 @@ def fix_dtypes(tree):
             return x.astype(jnp.float32)
         if jnp.issubdtype(x.dtype, jnp.bool_):
             return x.astype(jnp.bool_)
+        if jnp.issubdtype(x.dtype, jnp.unsignedinteger):
+            return x.astype(jnp.uint32)  # e.g. raw PRNG keys, which must stay uint32
         if jnp.issubdtype(x.dtype, jnp.integer):
             return x.astype(jnp.int32)
         return x
@@ -97,6 +102,13 @@ class GoalEnv(Env):
         low = jnp.asarray(self.view_low, jnp.float32)
         high = jnp.asarray(self.view_high, jnp.float32)
         return jax.random.uniform(key, (n, self.view_size), minval=low, maxval=high)
+
+    def disc_features(self, view: jax.Array) -> jax.Array:
+        return view
+
+    @property
+    def disc_feature_bounds(self) -> tuple:
+        return tuple(self.view_low), tuple(self.view_high)
 
     def goal_distance(self, achieved_view: jax.Array, goal_view: jax.Array) -> jax.Array:
         """Normalised distance between achieved views and goal views ``[..., d] -> [...]``."""

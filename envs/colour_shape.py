@@ -9,9 +9,15 @@ layout (s̃_0 ~ p_0), so a goal names an object that is there in 3 of 4 episodes
 
 * Observation: the agent's position and, per object, its offset from the agent and its colour
   and shape one-hots (20 floats).
-* Goal view (what q_φ sees, where distance is measured): the agent's distance to the object of
-  each of the 4 combinations, 15 for a combination not in the episode. It holds no absolute
-  position, so π_μ's skills can only differ in *which object* they reach.
+* Goal view (where distance is measured, what the goal is rendered from): the agent's distance
+  to the object of each of the 4 combinations, 15 for a combination not in the episode.
+* What q_φ sees of it (``disc_features``, mode ``centred``): the present objects' distances
+  relative to the scene's own mean and spread, (d − mean)/(std + 1), 0 for absent ones. This
+  says which object the agent is closer to than to the others, but not where in the room it is,
+  so π_μ's skills cannot differ by location. Measured: with the raw distances q_φ told skills
+  apart by location ("far from everything", "centre"), and π_θ stayed at ≤ 12% success; with a
+  sharp softmax (``softmax``, τ = 1) or a nearest-object one-hot (``nearest``), q_φ never left
+  chance in 150k–250k steps (no gradient to start the skills); ``centred`` gave object skills.
 * Render of a state π_μ reached: the colour-shape code of the object nearest to the agent,
   as one-hot colour + one-hot shape (``code``, a text-like goal, 4 floats), or as a 50×50×3
   image of that shape in its colour on a plain background (``image``: grey; ``image_white``:
@@ -77,6 +83,8 @@ class ColourShapeNav(GoalEnv):
     goal_sets = ("blue_circle",)
     has_success = True
     success_radius = 1.0
+    proximity_temperature = 1.0  # τ of disc_features
+    disc_mode = "centred"  # or "softmax" / "nearest" (see the module docstring)
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 1_280_000,
@@ -94,7 +102,7 @@ class ColourShapeNav(GoalEnv):
     # -- brax Env -------------------------------------------------------------------------
     @property
     def observation_size(self) -> int:
-        return 2 + NUM_OBJECTS * (2 + len(COLOURS) + len(SHAPES))
+        return 2 + NUM_COMBOS * 3 + NUM_OBJECTS * (2 + len(COLOURS) + len(SHAPES))
 
     @property
     def action_size(self) -> int:
@@ -116,7 +124,11 @@ class ColourShapeNav(GoalEnv):
         colour = jax.nn.one_hot(combos // len(SHAPES), len(COLOURS))
         shape = jax.nn.one_hot(combos % len(SHAPES), len(SHAPES))
         per_obj = jnp.concatenate([offsets, colour, shape], axis=-1)
-        return jnp.concatenate([agent / (0.5 * self.size) - 1.0, per_obj.reshape(-1)])
+        # per combination: present flag and offset (0 when absent)
+        present = jnp.zeros((NUM_COMBOS,)).at[combos].set(1.0)
+        slot_offset = jnp.zeros((NUM_COMBOS, 2)).at[combos].set(offsets)
+        per_combo = jnp.concatenate([present[:, None], slot_offset], axis=-1)
+        return jnp.concatenate([agent / (0.5 * self.size) - 1.0, per_combo.reshape(-1), per_obj.reshape(-1)])
 
     def state_from_layout(self, agent, combos, obj_pos) -> State:
         """An env state with the given agent position and objects (for tests and eval tasks)."""
@@ -146,6 +158,25 @@ class ColourShapeNav(GoalEnv):
         )
 
     # -- goal contract --------------------------------------------------------------------
+    def disc_features(self, view: jax.Array) -> jax.Array:
+        present = view < ABSENT
+        if self.disc_mode == "centred":  # distances relative to the scene's own mean and spread
+            n = present.sum(-1, keepdims=True)
+            mean = jnp.sum(jnp.where(present, view, 0.0), -1, keepdims=True) / n
+            var = jnp.sum(jnp.where(present, (view - mean) ** 2, 0.0), -1, keepdims=True) / n
+            return jnp.where(present, (view - mean) / (jnp.sqrt(var) + 1.0), 0.0)
+        if self.disc_mode == "nearest":
+            nearest = jax.nn.one_hot(jnp.argmin(view, axis=-1), NUM_COMBOS)
+            return nearest * jnp.exp(-0.5 * (view / self.proximity_temperature) ** 2)
+        logits = jnp.where(view < ABSENT, -(view**2) / self.proximity_temperature, -jnp.inf)
+        return jax.nn.softmax(logits, axis=-1)
+
+    @property
+    def disc_feature_bounds(self) -> tuple:
+        if self.disc_mode == "centred":
+            return (-2.0,) * NUM_COMBOS, (2.0,) * NUM_COMBOS
+        return (0.0,) * NUM_COMBOS, (1.0,) * NUM_COMBOS
+
     def goal_view(self, state: State) -> jax.Array:
         p = state.pipeline_state
         dist = jnp.linalg.norm(p["obj_pos"] - p["agent"][None], axis=-1)  # [3]

@@ -8,7 +8,7 @@ p(ω) uniform over K skills, so −log p(ω) = log K. The view is rescaled from 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -29,8 +29,9 @@ class DiscState:
 class Discriminator:
     config: DiscConfig
     num_skills: int
-    view_low: Sequence[float]
+    view_low: Sequence[float]  # bounds of the features q_φ sees, rescaled to [-1, 1]
     view_high: Sequence[float]
+    features: Optional[Callable] = None  # view -> what q_φ sees (the env's disc_features)
 
     @property
     def net(self) -> DiscriminatorNet:
@@ -41,6 +42,8 @@ class Discriminator:
         return optax.adam(self.config.lr)
 
     def _normalise(self, view):
+        if self.features is not None:
+            view = self.features(view)
         low = jnp.asarray(self.view_low, jnp.float32)
         high = jnp.asarray(self.view_high, jnp.float32)
         return 2.0 * (view - low) / (high - low) - 1.0

@@ -98,7 +98,7 @@ class GPIM:
         encoder = make_goal_encoder(cfg, self.env, mode)
         object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder))
         object.__setattr__(
-            self, "disc", Discriminator(cfg.disc, cfg.num_skills, self.env.view_low, self.env.view_high)
+            self, "disc", Discriminator(cfg.disc, cfg.num_skills, *self.env.disc_feature_bounds, self.env.disc_features)
         )
 
     # -- shapes ---------------------------------------------------------------------------

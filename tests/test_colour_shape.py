@@ -94,3 +94,24 @@ def test_holdout_needs_a_known_goal_set():
         build(tiny_config(env="colour_shape", holdout_goals="magenta"))
     with pytest.raises(ValueError, match="no goal set"):
         build(tiny_config(env="nav2d", holdout_goals="blue_circle"))
+
+
+def test_discriminator_sees_which_object_not_where(env):
+    names = ["red_square", "blue_circle", "blue_square"]
+    pos = jnp.array([[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
+    a = env.goal_view(_state(env, [2.0, 2.5], names, pos))
+    b = env.goal_view(_state(env, [4.0, 4.5], names, pos + 2.0))  # the whole scene shifted
+    fa, fb = np.asarray(env.disc_features(a)), np.asarray(env.disc_features(b))
+    np.testing.assert_allclose(fa, fb, atol=1e-5)  # where the scene is does not matter
+    assert fa[combo_index("red", "circle")] == 0.0  # absent
+    np.testing.assert_allclose(fa.sum(), 0.0, atol=1e-5)  # centred over the present objects
+    assert fa.argmin() == combo_index("red", "square")  # closest to the red square
+    # known value: distances (0.5, 6.02, 4.03) -> (d - mean) / (std + 1)
+    d = np.asarray(a)[[combo_index("red", "square"), combo_index("blue", "circle"), combo_index("blue", "square")]]
+    want = (d - d.mean()) / (d.std() + 1.0)
+    np.testing.assert_allclose(fa[[combo_index("red", "square"), combo_index("blue", "circle"),
+                                   combo_index("blue", "square")]], want, rtol=1e-5)
+    from gpim_jax.train_step import GPIM
+
+    g = GPIM(tiny_config(env="colour_shape"), env)
+    assert g.disc.features is not None  # q_φ reads these features, not the raw distances

@@ -1,0 +1,83 @@
+"""Colour-shape navigation (the paper's Fig. 5a right and its generalisation claim).
+
+Trains GPIM on ``colour_shape`` and measures π_θ's success (ending within 1 unit of the named
+object, π_θ deterministic) on 50 fresh layouts per goal set:
+
+* ``main``: the env's preset, one-hot colour-shape goals; success over 50 random episodes.
+* ``heldout_code``: the same, but π_θ never trains on the blue circle (``holdout_goals``);
+  success on blue-circle goals.
+* ``heldout_image``: image goals (the shape in its colour) on a grey background, the β-VAE goal
+  encoder, blue circle held out; success on blue-circle goals rendered on a *white* background
+  (the paper's test), and on grey for comparison.
+
+    python -m experiments.colour_shape --variant main --out runs/cs_main
+    python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
+
+Each run directory gets the usual files plus ``colour_shape.json`` with the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from gpim_jax.config import with_overrides, preset
+from gpim_jax.evaluate import make_evaluate
+from gpim_jax.train import load_run, train
+from gpim_jax.train_step import GPIM
+
+VARIANTS = {
+    "main": {},
+    "heldout_code": {"holdout_goals": "blue_circle"},
+    "heldout_image": {"holdout_goals": "blue_circle", "goal_render": "image", "encoder": {"kind": "vae"}},
+}
+EVAL_SEED = 123
+
+
+def success_rates(run_dir: Path, n: int = 50) -> dict:
+    gpim, state = load_run(run_dir)
+    env = gpim.env
+    out = {}
+    modes = [gpim.render_mode]
+    if gpim.render_mode == "image":
+        modes.append("image_white")
+    for mode in modes:
+        g = GPIM(dataclasses.replace(gpim.config, goal_render=mode), env)
+        evaluate = make_evaluate(g)
+        for goal_set in (None, "blue_circle"):
+            key = jax.random.PRNGKey(EVAL_SEED)
+            s0, views = jax.jit(lambda k: env.eval_tasks(k, n, goal_set))(key)
+            r = evaluate(state, views, jax.random.PRNGKey(EVAL_SEED + 1), s0)
+            name = f"{mode}/{goal_set or 'all'}"
+            out[name] = {"success": float(np.mean(r["success"])), "distance": float(np.mean(r["final"]))}
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--variant", choices=sorted(VARIANTS), default="main")
+    p.add_argument("--out", required=True, help="run directory")
+    p.add_argument("--overrides", default="{}", help="JSON overrides of the config")
+    p.add_argument("--eval-only", action="store_true", help="only evaluate an existing run")
+    args = p.parse_args(argv)
+    cfg = with_overrides(with_overrides(preset("colour_shape"), VARIANTS[args.variant]), json.loads(args.overrides))
+    out = Path(args.out)
+    t0 = time.time()
+    summary = None if args.eval_only else train(cfg, out)
+    wall = time.time() - t0
+    rates = success_rates(out)
+    result = {"variant": args.variant, "config_overrides": {**VARIANTS[args.variant], **json.loads(args.overrides)},
+              "device": str(jax.devices()[0].device_kind), "train_summary": summary,
+              "wall_s_train_and_eval": round(wall, 1), "success": rates}
+    (out / "colour_shape.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result["success"], indent=2))
+
+
+if __name__ == "__main__":
+    main()
