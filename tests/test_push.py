@@ -1,0 +1,228 @@
+"""Object manipulation (envs/push.py): pushing physics, walls, goal view / render, metric, GPIM."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import tiny_config
+from envs import make_env
+from envs.push import ObjectPush
+
+# slots: colour * num_shapes + shape, default 2×2: 0 red circle, 1 red square, 2 green circle, 3 green square
+RED_CIRCLE, RED_SQUARE, GREEN_CIRCLE, GREEN_SQUARE = 0, 1, 2, 3
+
+
+@pytest.fixture(scope="module")
+def env():
+    return ObjectPush()
+
+
+@pytest.fixture(scope="module")
+def step(env):
+    return jax.jit(env.step)
+
+
+def run(step, state, actions):
+    for a in actions:
+        state = step(state, jnp.asarray(a, jnp.float32))
+    return state
+
+
+def test_registered_and_sizes(env):
+    assert isinstance(make_env("push"), ObjectPush)
+    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    assert s.obs.shape == (env.observation_size,)
+    assert env.goal_view(s).shape == (env.view_size,)
+    ps = s.pipeline_state
+    assert int(ps["slots"][0]) != int(ps["slots"][1])  # two distinct colour-shape combinations
+    np.testing.assert_array_equal(ps["blocks"], ps["start"])
+    s2 = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(s.obs, s2.obs)
+
+
+def test_walking_into_a_block_pushes_it_and_not_the_other(env, step):
+    r = env.radius
+    s = env.make_state(agent=[3.0, 5.0], blocks=[[3.2 + r, 5.0], [7.0, 8.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
+    s = run(step, s, [[1.0, 0.0]])
+    ps = s.pipeline_state
+    np.testing.assert_allclose(ps["agent"], [4.0, 5.0], atol=1e-5)
+    np.testing.assert_allclose(ps["blocks"][0], [4.0 + r, 5.0], atol=1e-5)  # contact distance ahead
+    np.testing.assert_allclose(ps["blocks"][1], [7.0, 8.0], atol=1e-6)  # the other block stays
+    s = run(step, s, [[1.0, 0.0]] * 2)
+    np.testing.assert_allclose(s.pipeline_state["blocks"][0], [6.0 + r, 5.0], atol=1e-5)  # one unit a step
+    np.testing.assert_allclose(s.pipeline_state["blocks"][1], [7.0, 8.0], atol=1e-6)
+    np.testing.assert_allclose(s.pipeline_state["start"][0], [3.2 + r, 5.0], atol=1e-6)  # start kept
+    # the obs follows the state: block 0's offset from the agent is (r, 0) / 5
+    np.testing.assert_allclose(s.obs[2:4], [r / 5.0, 0.0], atol=1e-5)
+    # walking past a block without touching it leaves it alone
+    s = env.make_state(agent=[3.0, 5.0], blocks=[[4.0, 5.3 + r], [7.0, 8.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
+    s = run(step, s, [[1.0, 0.0]] * 3)
+    np.testing.assert_allclose(s.pipeline_state["blocks"], [[4.0, 5.3 + r], [7.0, 8.0]], atol=1e-6)
+    np.testing.assert_allclose(s.pipeline_state["agent"], [6.0, 5.0], atol=1e-5)
+
+
+def test_an_off_centre_push_keeps_the_block_ahead(env, step):
+    # the agent passes 0.6 r beside the block's centre: the block ends up in front of it (a point
+    # pushing along the contact line would deflect it sideways instead)
+    r = env.radius
+    s = env.make_state(agent=[3.0, 5.0], blocks=[[3.2 + r, 5.0 + 0.6 * r], [1.0, 1.0]], slots=[RED_SQUARE, GREEN_CIRCLE])
+    s = run(step, s, [[1.0, 0.0]])
+    np.testing.assert_allclose(s.pipeline_state["blocks"][0], [4.0 + r, 5.0], atol=1e-5)
+    # turning by 45° carries it along
+    s = run(step, s, [[0.7, 0.7]] * 2)
+    ps = s.pipeline_state
+    u = np.array([1.0, 1.0]) / np.sqrt(2.0)
+    np.testing.assert_allclose(ps["blocks"][0], np.asarray(ps["agent"]) + r * u, atol=1e-5)
+    # walking away leaves it
+    before = np.asarray(ps["blocks"][0])
+    s = run(step, s, [[-1.0, 0.0]] * 2)
+    np.testing.assert_allclose(s.pipeline_state["blocks"][0], before, atol=1e-6)
+
+
+def test_push_direction_follows_the_move(env, step):
+    # agent below the block, moving up: the block goes up
+    r = env.radius
+    s = env.make_state(agent=[5.0, 3.0], blocks=[[5.0, 3.2 + r], [1.0, 1.0]], slots=[RED_SQUARE, GREEN_CIRCLE])
+    s = run(step, s, [[0.0, 1.0]] * 2)
+    np.testing.assert_allclose(s.pipeline_state["blocks"][0], [5.0, 5.0 + r], atol=1e-5)
+
+
+def test_walls_clip(env, step):
+    r = env.radius
+    s = env.make_state(agent=[9.6 - 2 * r, 5.0], blocks=[[9.9 - r, 5.0], [2.0, 2.0]], slots=[RED_CIRCLE, GREEN_CIRCLE])
+    s = run(step, s, [[1.0, 0.0]] * 3)
+    ps = s.pipeline_state
+    np.testing.assert_allclose(ps["blocks"][0], [10.0 - r, 5.0], atol=1e-5)  # block stops at the wall
+    assert float(ps["agent"][0]) <= 10.0 - 2 * r + 1e-4  # the agent does not go into the block
+    assert float(jnp.linalg.norm(ps["agent"] - ps["blocks"][0])) >= r - 1e-4
+    # the agent alone at a corner
+    s = env.make_state(agent=[9.8, 0.3], blocks=[[5.0, 5.0], [2.0, 2.0]], slots=[RED_CIRCLE, GREEN_CIRCLE])
+    s = run(step, s, [[1.0, -1.0]] * 2)
+    np.testing.assert_allclose(s.pipeline_state["agent"], [10.0, 0.0], atol=1e-6)
+    # actions beyond [-1, 1] are clipped
+    s = env.make_state(agent=[5.0, 5.0], blocks=[[1.0, 9.0], [2.0, 2.0]], slots=[RED_CIRCLE, GREEN_CIRCLE])
+    s = run(step, s, [[5.0, -3.0]])
+    np.testing.assert_allclose(s.pipeline_state["agent"], [6.0, 4.0], atol=1e-6)
+    # random rollouts keep everything inside the arena
+
+    @jax.jit
+    def random_rollout(key):
+        s = jax.vmap(env.reset)(jax.random.split(key, 64))
+
+        def body(s, k):
+            return jax.vmap(env.step)(s, jax.random.uniform(k, (64, 2), minval=-1, maxval=1) * 1.5), None
+
+        return jax.lax.scan(body, s, jax.random.split(jax.random.fold_in(key, 1), 20))[0]
+
+    s = random_rollout(jax.random.PRNGKey(3))
+    assert float(s.pipeline_state["agent"].min()) >= 0.0 and float(s.pipeline_state["agent"].max()) <= 10.0
+    assert float(s.pipeline_state["blocks"].min()) >= r - 1e-6
+    assert float(s.pipeline_state["blocks"].max()) <= 10.0 - r + 1e-6
+    assert float(jnp.abs(s.pipeline_state["blocks"] - s.pipeline_state["start"]).max()) > 0.5  # blocks got pushed
+
+
+def test_goal_view_holds_no_agent_position(env):
+    a = env.make_state(agent=[1.0, 1.0], blocks=[[4.0, 5.0], [7.0, 8.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
+    b = env.make_state(agent=[8.0, 2.0], blocks=[[4.0, 5.0], [7.0, 8.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
+    np.testing.assert_array_equal(env.goal_view(a), env.goal_view(b))
+
+
+def test_render_encodes_the_block_that_moved_most(env):
+    render = jax.jit(lambda v: env.render_goal(v, "state"))
+    # red square moved 0.5, green circle moved |(2, 1)|: the goal is "green circle at (8, 7)"
+    s = env.make_state(agent=[5.0, 5.0], blocks=[[2.5, 2.0], [8.0, 7.0]], slots=[RED_SQUARE, GREEN_CIRCLE],
+                       start=[[2.0, 2.0], [6.0, 6.0]])
+    view = env.goal_view(s)
+    slots = np.asarray(view).reshape(env.num_slots, env.slot_fields)
+    np.testing.assert_allclose(slots[RED_SQUARE, :3], [1.0, 2.5, 2.0], atol=1e-6)
+    np.testing.assert_allclose(slots[GREEN_CIRCLE, :3], [1.0, 8.0, 7.0], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(env.moved(view))[[RED_SQUARE, GREEN_CIRCLE]], [0.5, np.sqrt(5.0)], atol=1e-4)
+    np.testing.assert_array_equal(slots[RED_CIRCLE], 0.0)  # absent combinations are zeros
+    np.testing.assert_array_equal(slots[GREEN_SQUARE], 0.0)
+    want = [0.0, 1.0, 1.0, 0.0, 8.0, 7.0]  # colour green, shape circle, x, y
+    np.testing.assert_allclose(render(view), want, atol=1e-6)
+    np.testing.assert_array_equal(render(view), render(view))
+    np.testing.assert_allclose(env.render_goal(view, "state"), want, atol=1e-6)  # jit == eager
+    # the other way round: the red square moved most
+    s = env.make_state(agent=[5.0, 5.0], blocks=[[5.0, 2.0], [6.5, 6.0]], slots=[RED_SQUARE, GREEN_CIRCLE],
+                       start=[[2.0, 2.0], [6.0, 6.0]])
+    np.testing.assert_allclose(render(env.goal_view(s)), [1.0, 0.0, 0.0, 1.0, 5.0, 2.0], atol=1e-6)
+    # nothing moved: the first present block (lowest slot), at its position
+    s = env.make_state(agent=[5.0, 5.0], blocks=[[6.0, 6.0], [2.0, 3.0]], slots=[GREEN_SQUARE, RED_SQUARE])
+    np.testing.assert_allclose(render(env.goal_view(s)), [1.0, 0.0, 0.0, 1.0, 2.0, 3.0], atol=1e-6)
+    with pytest.raises(ValueError):
+        env.render_goal(view, "image")
+
+
+def test_goal_spec_matches_gpim_render():
+    from gpim_jax.train_step import GPIM
+
+    gpim = GPIM(tiny_config(env="push"), make_env("push"))
+    env = gpim.env
+    _, views = jax.jit(lambda k: env.eval_tasks(k, 6))(jax.random.PRNGKey(0))
+    goals = jax.jit(gpim.render)(views)
+    spec = gpim.goal_spec
+    assert spec.kind == "vector"
+    assert tuple(spec.shape) == goals.shape[1:]
+    assert len(spec.low) == len(spec.high) == spec.shape[0]
+    assert np.all(np.asarray(goals) >= np.asarray(spec.low)) and np.all(np.asarray(goals) <= np.asarray(spec.high))
+
+
+def test_goal_distance_hand_computed(env):
+    s = env.make_state(agent=[5.0, 5.0], blocks=[[3.0, 4.0], [7.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
+    goal = env.goal_view_for(s, 0, jnp.array([6.0, 8.0]))  # "red circle at (6, 8)"
+    np.testing.assert_allclose(env.render_goal(goal, "state"), [1, 0, 1, 0, 6, 8], atol=1e-6)
+    # untouched: the red circle is |(3, 4)| = 5 away -> 0.5
+    np.testing.assert_allclose(env.goal_distance(env.goal_view(s), goal), 0.5, atol=1e-6)
+    # the red circle pushed to (6, 7): 0.1; the distractor does not count
+    moved = env.make_state(agent=[5.0, 5.0], blocks=[[6.0, 7.0], [7.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE],
+                           start=[[3.0, 4.0], [7.0, 2.0]])
+    np.testing.assert_allclose(env.goal_distance(env.goal_view(moved), goal), 0.1, atol=1e-6)
+    near = env.make_state(agent=[5.0, 5.0], blocks=[[6.0, 6.5], [7.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE],
+                          start=[[3.0, 4.0], [7.0, 2.0]])
+    assert bool(env.success(env.goal_view(near), goal)) is False  # 1.5 away
+    wrong = env.make_state(agent=[5.0, 5.0], blocks=[[3.0, 4.0], [6.0, 8.0]], slots=[RED_CIRCLE, GREEN_SQUARE],
+                           start=[[3.0, 4.0], [7.0, 2.0]])
+    np.testing.assert_allclose(env.goal_distance(env.goal_view(wrong), goal), 0.5, atol=1e-6)
+    there = env.make_state(agent=[5.0, 5.0], blocks=[[6.0, 8.5], [7.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE],
+                           start=[[3.0, 4.0], [7.0, 2.0]])
+    assert bool(env.success(env.goal_view(there), goal)) is True
+    # batched: [N, T, d] against [N, T, d]
+    a = jnp.stack([env.goal_view(s), env.goal_view(moved)])[None]
+    g = jnp.broadcast_to(goal, a.shape)
+    np.testing.assert_allclose(env.goal_distance(a, g), [[0.5, 0.1]], atol=1e-6)
+
+
+def test_eval_tasks(env):
+    n = 32
+    s0, goals = jax.jit(lambda k: env.eval_tasks(k, n))(jax.random.PRNGKey(7))
+    assert goals.shape == (n, env.view_size)
+    env.validate_goal_views(np.asarray(goals), trajectory=False)
+    slot = np.asarray(env.goal_slot(goals))
+    present = np.asarray(s0.pipeline_state["slots"])
+    assert all(slot[i] in present[i] for i in range(n))  # the goal block is in the layout
+    g = np.asarray(jax.vmap(lambda v: env.render_goal(v, "state"))(goals))
+    assert np.all(g[:, -2:] >= env.goal_margin) and np.all(g[:, -2:] <= env.size - env.goal_margin)
+    # the goal view is the layout with the goal block moved to the goal: doing nothing scores
+    # |start - goal| / 10
+    d0 = np.asarray(env.goal_distance(jax.vmap(env.goal_view)(s0), goals))
+    idx = np.array([list(present[i]).index(slot[i]) for i in range(n)])
+    start = np.asarray(s0.pipeline_state["blocks"])[np.arange(n), idx]
+    np.testing.assert_allclose(d0, np.linalg.norm(start - g[:, -2:], axis=-1) / 10.0, atol=1e-5)
+    # both blocks get to be the target
+    assert 0 < idx.sum() < n
+
+
+def test_tiny_train_step_runs_under_jit():
+    from gpim_jax.train_step import init_state, make_train_call
+
+    cfg = tiny_config(env="push")
+    env = make_env("push")
+    state = init_state(cfg, env)
+    call = make_train_call(cfg, env, 1)
+    state, metrics = call(state)
+    assert int(state.train_steps) == 1
+    assert int(state.env_steps) == cfg.env_steps_per_train_step(env.episode_length)
+    for k in ("mu/critic_loss", "theta/critic_loss", "disc_loss", "delta_r"):
+        assert np.isfinite(float(metrics[k])), k
