@@ -26,11 +26,11 @@ A cross of walls on x = 5 and y = 5 splits the grid into four 5×5 rooms. The hu
 it, so every room is 2 steps from the centre by either of two ways (magenta: up-right or
 right-up). The agent starts in the hub's centre (5, 5) (``start="hub"``: on a uniform hub cell).
 
-Layout choices, from trying others on GPIM: with one start cell and four arms, π_μ's 4 skills
-settle one per room. A hub cell whose neighbours are walls (a 3-cell hub column) makes "stay in
-the hub" a high-entropy skill that takes a room's place; a room reachable through a single
-doorway gives every room its own first move, so the held-out code 11 cannot be composed from
-the others (here magenta = "up" like blue and "right" like orange).
+Layout choices (from GPIM runs of other layouts, see experiments/results/fourrooms/README.md):
+with one start cell whose four neighbours are open, π_μ's 4 skills settle one per room. Starting
+anywhere in the plus let some skills rest on a doorway that only they used (q_φ then pays π_θ as
+much there as in the room); a 3-cell hub column (only up / down out of the centre) made "stay
+in the hub" a skill of its own; starts uniform over the grid gave direction skills, not rooms.
 
 The room code is the quadrant: bit 0 = "upper half" (y > 5), bit 1 = "right half" (x > 5), so
 blue = 10 (upper left), green = 00 (lower left), orange = 01 (lower right), magenta = 11 (upper
@@ -128,11 +128,13 @@ class _Grid(GoalEnv):
 
 class GridNav(_Grid):
     """7×7 open grid, x-y goals (paper, Appendix B.2, discrete state space). Start: the middle
-    cell (3, 3); path length 10; distance scale 6 (the grid's side, in cells)."""
+    cell (3, 3); path length 10; distance scale 6 (the largest coordinate difference, in cells)."""
 
     name = "grid7"
     render_modes = ("state", "image")
     default_render = "state"
+    # CPU default: `python -m gpim_jax train --env grid7` ran 160k env steps in 44 s here and ended
+    # at eval distance 0.047 (uniform goal cells, deterministic π_θ; 1 cell = 0.167)
     preset = {
         "num_skills": 16,
         "num_envs": 16,
@@ -185,9 +187,12 @@ class FourRooms(_Grid):
     has_success = True
     width = height = 11
     centre = 5
-    # CPU default: about 2-4 minutes on a 2-core CPU (experiments/fourrooms.py)
+    # CPU default, about 3 minutes on a 2-core CPU (experiments/fourrooms.py). K = 8 skills (two
+    # per room) rather than 4: with 4, each skill came to own one doorway arm and π_θ's route to
+    # each trained room took a different first move, so magenta's (held out) had none to borrow;
+    # α = 1 keeps π_μ exploring until its skills fill the rooms; one hidden layer.
     preset = {
-        "num_skills": 4,
+        "num_skills": 8,
         "num_envs": 16,
         "updates_per_step": 32,
         "buffer_size": 10_000,
@@ -196,13 +201,14 @@ class FourRooms(_Grid):
         "eval_every": 25,
         "checkpoint_every": 100,
         "num_eval_goals": 40,
-        "sac": {"hidden": 64, "batch_size": 128, "alpha": 1.0, "discount": 0.9, "lr": 3e-4},
+        "sac": {"hidden": 64, "layers": 1, "batch_size": 128, "alpha": 1.0, "discount": 0.9, "lr": 3e-4},
         "disc": {"hidden": 64},
     }
 
-    def __init__(self, episode_length: int = 10, start: str = "centre", layout: str = "plus"):
+    def __init__(self, episode_length: int = 10, start: str = "centre"):
+        if start not in ("centre", "hub"):
+            raise ValueError(f"fourrooms start must be 'centre' or 'hub', got {start!r}")
         self.start = start
-        self.layout = layout
         c = self.centre
         walls = np.zeros((self.width, self.height), bool)
         walls[c, :] = True
@@ -214,17 +220,11 @@ class FourRooms(_Grid):
 
     def hub_cells(self) -> np.ndarray:
         c = self.centre
-        if self.layout == "two":
-            return np.array([[c, c], [c, c + 1], [c, c - 1]], np.float32)
         return np.array([[c, c], [c, c + 1], [c, c - 1], [c - 1, c], [c + 1, c]], np.float32)
 
     def start_cells(self) -> np.ndarray:
         if self.start == "hub":
             return self.hub_cells()
-        if self.start == "doorways":
-            return self.hub_cells()[1:3]
-        if self.start == "uniform":
-            return self.open_cells()
         return np.array([[self.centre, self.centre]], np.float32)
 
     # -- rooms ----------------------------------------------------------------------------
@@ -288,13 +288,11 @@ class FourRooms(_Grid):
         ``goal_set="magenta"``."""
         if goal_set is not None:
             self.check_goal_set(goal_set)
-        centre = jnp.full((n, 2), float(self.centre), jnp.float32)
-        s0 = jax.vmap(self._state)(centre)
-        k_cell = key
+        s0 = jax.vmap(self._state)(jnp.full((n, 2), float(self.centre), jnp.float32))
         cells = jnp.asarray(np.stack([self.room_cells(r) for r in ROOMS]))  # [4, 25, 2]
         if goal_set is None:
             room = jnp.arange(n) % len(ROOMS)
         else:
             room = jnp.full((n,), ROOMS.index(goal_set))
-        pick = jax.random.randint(k_cell, (n,), 0, cells.shape[1])
+        pick = jax.random.randint(key, (n,), 0, cells.shape[1])
         return s0, cells[room, pick]

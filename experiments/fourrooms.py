@@ -1,19 +1,24 @@
 """Four-room gridworld (paper, Appendix A.4, Figs. 14 and 15): room-code goals, and a held-out room.
 
-    nice -n 5 .venv/bin/python -m experiments.fourrooms --out runs/fourrooms
+    nice -n 5 .venv/bin/python -m experiments.fourrooms --out runs/fourrooms --seeds 0,1,2
 
-Trains two GPIM runs of the ``fourrooms`` env preset with :func:`gpim_jax.train.train`:
+For each seed, trains two GPIM runs of the ``fourrooms`` env preset with
+:func:`gpim_jax.train.train`:
 
 * ``all``: π_θ trains on the codes of every room π_μ reaches (Fig. 14);
 * ``holdout``: the same with ``holdout_goals="magenta"``: π_θ never trains on a goal in the
   magenta room, i.e. never sees the code 11 (Fig. 15).
 
 Then evaluates π_θ of each run deterministically (argmax action) on ``--episodes`` goals per
-room, each a uniform cell of the room rendered to its 2-bit code, from the env's initial states
-(a uniform hub cell): success = the final cell lies in the goal's room. Also reported: where the
-episodes end (room confusion matrix), the success of the stochastic policy, and which room each
-skill of π_μ reaches. Writes ``results.json`` and ``fourrooms.png`` under ``--out`` and copies
-them, with each run's ``history.jsonl`` / ``summary.json`` / ``config.json``, to ``--results``.
+room, each a uniform cell of the room rendered to its 2-bit code, from the hub centre (the env's
+``eval_tasks``): success = the final cell lies in the goal's room. The env and its start are
+deterministic and all goals of a room render to the same code, so a run's deterministic
+episodes for one room are all alike (0 or 1): hence several seeds, and also the success of the
+stochastic policy (sampled actions) on the same tasks, where each seed grades. Also reported:
+where the episodes end (room confusion counts), which room each skill of π_μ reaches, and the
+mean of the run's own evaluations over the second half of training (how steady the final figure
+is). Writes ``results.json`` and ``fourrooms.png`` under ``--out`` and copies them, with each
+run's ``history.jsonl`` / ``summary.json`` / ``config.json``, to ``--results``.
 """
 
 from __future__ import annotations
@@ -87,6 +92,16 @@ def evaluate_run(run_dir: Path, episodes: int) -> dict:
     summary = json.loads((run_dir / "summary.json").read_text())
     res["env_steps"] = summary["env_steps"]
     res["train_wall_s"] = summary["wall_s"]
+    # how steady the figures were: mean of the run's evaluations (40 goals, deterministic) over the
+    # second half of training, from history.jsonl
+    rows = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines() if line.strip()]
+    half = [r for r in rows if "eval_success" in r and r["env_steps"] > res["env_steps"] / 2]
+    res["second_half_evals"] = {
+        "n": len(half),
+        "eval_success_mean": _mean([r["eval_success"] for r in half]),
+        **({"heldout_success_mean": _mean([r["heldout_success"] for r in half])}
+           if half and "heldout_success" in half[0] else {}),
+    }
     return res
 
 

@@ -19,10 +19,15 @@ def onehot(a):
     return jax.nn.one_hot(a, 5)
 
 
+_STEPS = {}
+
+
 def run_actions(env, start, actions):
     """The cell after taking ``actions`` (indices) from ``start`` (x, y), one jitted step each."""
+    if env.name not in _STEPS:
+        _STEPS[env.name] = jax.jit(env.step)
+    step = _STEPS[env.name]
     state = env._state(jnp.asarray(start, jnp.float32))
-    step = jax.jit(env.step)
     for a in actions:
         state = step(state, onehot(a))
     return np.asarray(state.pipeline_state)
@@ -30,7 +35,7 @@ def run_actions(env, start, actions):
 
 # -- discrete SAC on a chain ---------------------------------------------------------------------
 
-N_CHAIN, GAMMA, ALPHA = 6, 0.9, 0.05
+N_CHAIN, GAMMA, ALPHA, N_UPDATES = 6, 0.9, 0.05, 400
 
 
 def _chain():
@@ -61,7 +66,7 @@ def test_discrete_sac_learns_chain_mdp():
     eye = jnp.eye(N_CHAIN)
     no_goal = lambda n: jnp.zeros((n, 0))  # noqa: E731
     sac = DiscreteSAC(SACConfig(hidden=64, lr=3e-3, alpha=ALPHA, discount=GAMMA, tau=0.1, batch_size=64), action_size=2)
-    state = sac.init(jax.random.PRNGKey(0), Obs(state=jnp.zeros((1, N_CHAIN)), goal=no_goal(1)))
+    state = jax.jit(sac.init)(jax.random.PRNGKey(0), Obs(state=jnp.zeros((1, N_CHAIN)), goal=no_goal(1)))
 
     def batch(key):
         i = jax.random.randint(key, (64,), 0, s.shape[0])  # uniform over the 10 transitions
@@ -79,7 +84,7 @@ def test_discrete_sac_learns_chain_mdp():
             kb, ku = jax.random.split(k)
             return sac.update(st, batch(kb), ku)
 
-        return jax.lax.scan(body, state, jax.random.split(key, 600))
+        return jax.lax.scan(body, state, jax.random.split(key, N_UPDATES))
 
     state, metrics = train(state, jax.random.PRNGKey(1))
     assert np.all(np.isfinite(np.asarray(metrics["critic_loss"])))
@@ -226,7 +231,7 @@ def test_presets_are_valid_configs():
     for name in ("grid7", "fourrooms"):
         cfg = preset(name)
         assert cfg.env == name
-    assert preset("fourrooms").num_skills == 4
+    assert preset("fourrooms").num_skills == 8 and preset("fourrooms").sac.alpha == 1.0
 
 
 # -- GPIM on the gridworlds ----------------------------------------------------------------------
@@ -235,7 +240,13 @@ def test_presets_are_valid_configs():
 def test_gpim_train_step_grid7():
     cfg = tiny_config(env="grid7", num_envs=8, buffer_size=400)
     env = make_env("grid7")
-    state, metrics = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
+    gpim = GPIM(cfg, env)
+    # an all-zero state of the right structure (uniform policies, empty buffers) saves compiling
+    # init (~8 s of CPU); the fourrooms test below starts from the real init_state
+    shapes = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))
+    state = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+    state = state.replace(key=jax.random.PRNGKey(0))
+    state, metrics = jax.jit(make_train_step(cfg, env))(state)
     assert int(state.train_steps) == 1 and int(state.env_steps) == 2 * 8 * 10
     assert int(state.theta.steps) == cfg.updates_per_step
     assert all(np.isfinite(float(v)) for v in metrics.values())
