@@ -2,34 +2,50 @@
 
 Arena ``[0, 10]²``. The agent is a point; its action is a displacement in ``[-1, 1]²`` (as in
 nav2d), applied in ``SUBSTEPS`` equal sub-moves so that it cannot jump through a block. Two
-blocks (disc radius ``block_radius``) with two distinct colour-shape combinations, drawn per
+blocks (discs of radius ``block_radius``) with two distinct colour-shape combinations, drawn per
 episode from ``colours × shapes`` (default the 2×2 subset red/green × circle/square), lie at
-fresh positions every episode. Pushing: whenever the agent comes closer than ``block_radius`` to
-a block's centre, the block is put at contact distance ahead of the agent along its move (a
-shovel: ``push="ahead"``, the default; a block pushed straight stays in front, and it follows
-turns of up to ~75° a sub-move), then clipped to the walls (its centre stays in ``[r, 10 - r]``);
-an agent pressing a block into a wall is put back at contact distance. ``push="contact"`` pushes
-along the agent→block line instead (a point pushing a disc: off-centre hits deflect the block
-and the agent slides past it; far harder to learn). Blocks do not collide with each other. Path
-length 20 (Table 2).
+fresh positions every episode: the agent starts near the centre (± ``start_noise``), each block
+at a random angle and ``block_min_dist``..``block_max_dist`` from it (within reach, so that
+π_μ's random first skills already touch blocks), the blocks ``block_separation`` apart.
 
-Observation (``[-1, 1]``-ish floats): the agent's position, and per block its offset from the
-agent, its position, and its colour and shape one-hots.
+Pushing: whenever the agent comes closer than ``block_radius`` to a block's centre, the block is
+put at contact distance ahead of the agent along its move (a shovel: ``push="ahead"``, the
+default; a block pushed straight stays in front, and it follows turns of up to ~75° a sub-move),
+then clipped to the walls (its centre stays in ``[r, 10 - r]``); an agent pressing a block into a
+wall is put back at contact distance. ``push="contact"`` pushes along the agent→block line
+instead (a point pushing a disc: off-centre hits deflect the block and the agent slides past; far
+harder to learn). Blocks do not collide with each other. Path length 20 (Table 2).
 
-Goal view (what q_φ sees, what goals are rendered from and what distances are measured in):
-one slot per colour-shape combination, ``(present, x, y, moved)`` — the block's position now
-and how far it moved from its start position (``view_mode="displacement"``: ``(present, x, y,
-dx, dy)``, the displacement vector instead); zeros for the combinations absent from the
-episode. It holds no agent position, so that π_μ's skills (reward log q_φ(ω|view)) can only be
-told apart by what happens to the blocks: which block was pushed and where it ended.
+Observation: the agent's position, and per block its offset from the agent, its position and its
+colour and shape one-hots (positions / 5 - 1, offsets / 5).
+
+Goal view (what q_φ sees, what goals are rendered from, where distances are measured): one slot
+per colour-shape combination, zeros for the combinations absent from the episode. It holds no
+agent position, so that π_μ's skills (reward log q_φ(ω|view)) can only be told apart by what
+happens to the blocks. ``view_mode``:
+
+* ``"target"`` (default): ``(present, x, y, moved_most)`` — the block's position and a 0/1 flag
+  on the block that moved most from its start (the lower slot on a tie). The view of "block c
+  pushed to p" is then the same whatever c's start was, so π_θ reaching its goal from its own
+  fresh layout looks to q_φ like π_μ's outcome (the distractor's position aside);
+* ``"moved"``: ``(present, x, y, tanh(|moved|))``; ``"displacement"``: ``(present, x, y,
+  tanh(dx), tanh(dy))`` — these tell q_φ how far / which way the block went, which depends on the
+  start and so is not what a goal "block c at p" fixes (they were tried: see experiments/push.py).
 
 Goal (``render_goal(view, "state")``, a vector): colour one-hot, shape one-hot of the block that
 moved most (the first present block where none moved), then the x-y of its position.
 
+What q_φ sees (``disc_features``): with ``disc_view="goal"`` (default) that same goal vector and
+nothing else — not the distractor, not where the block started — so that π_θ putting block c at
+p from its own fresh layout gives q_φ exactly the input of π_μ's outcome it was asked to reach;
+``disc_view="view"`` hands q_φ the whole view.
+
 Metric: ``goal_distance`` is the distance of the goal's block (the goal's colour-shape) to the
 goal position, over 10; ``success`` is that distance below ``success_radius`` / 10. Where the
-achieved view lacks the goal's block (π_θ's fresh layouts during training may), its slot reads
-position (0, 0) and the distance is measured from there.
+achieved view lacks the goal's block (π_θ's fresh layouts during training may: the goal's block
+is in a fresh layout with probability 1/2 for 2×2 combinations), its slot reads position (0, 0)
+and the distance is measured from there, so the training Δr runs high; the evaluation tasks
+(``eval_tasks``) always hold the goal's block.
 """
 
 from __future__ import annotations
@@ -57,18 +73,21 @@ class ObjectPush(GoalEnv):
     default_render = "state"
     has_success = True
 
-    # CPU default (~10 min on 2 shared cores): see experiments/push.py and its results.
+    # CPU default: 2.4M env steps in ~7.5 min on the shared 2-core CPU (experiments/push.py, whose
+    # results say what it reaches: π_μ's skills get discriminable, π_θ does not learn to push).
+    # Small nets (64 units, batch 128) buy many updates per second; K = 8 skills reach q_φ
+    # accuracy ~0.6 by ~1.3M env steps, ~0.75 by 2.4M; α = 0.05 (0.2 kept π_μ near-random).
     preset = {
-        "num_skills": 16,
+        "num_skills": 8,
         "num_envs": 32,
         "updates_per_step": 64,
         "buffer_size": 100_000,
-        "total_env_steps": 256_000,
+        "total_env_steps": 2_400_000,
         "steps_per_call": 5,
-        "eval_every": 10,
-        "checkpoint_every": 100,
-        "sac": {"hidden": 128, "batch_size": 256},
-        "disc": {"hidden": 128},
+        "eval_every": 40,
+        "checkpoint_every": 500,
+        "sac": {"hidden": 64, "batch_size": 128, "alpha": 0.05},
+        "disc": {"hidden": 64},
     }
 
     def __init__(
@@ -77,16 +96,17 @@ class ObjectPush(GoalEnv):
         episode_length: int = 20,
         num_colours: int = 2,
         num_shapes: int = 2,
-        block_radius: float = 0.5,
+        block_radius: float = 0.75,
         start_noise: float = 0.5,
-        block_min_dist: float = 1.5,
-        block_max_dist: float = 3.5,
-        block_separation: float = 1.5,
+        block_min_dist: float = 1.0,
+        block_max_dist: float = 1.3,
+        block_separation: float = 1.6,
         goal_margin: float = 1.0,
         success_radius: float = 1.0,
-        view_mode: str = "moved",
+        view_mode: str = "target",
         view_move_scale: float = 1.0,
         push: str = "ahead",
+        disc_view: str = "goal",
     ):
         if not (1 <= num_colours <= len(COLOURS) and 1 <= num_shapes <= len(SHAPES)):
             raise ValueError(f"num_colours/num_shapes must be in 1..3, got {num_colours}, {num_shapes}")
@@ -113,6 +133,9 @@ class ObjectPush(GoalEnv):
         if push not in ("ahead", "contact"):
             raise ValueError(f"push must be 'ahead' or 'contact', got {push!r}")
         self.push = push
+        if disc_view not in ("goal", "view"):
+            raise ValueError(f"disc_view must be 'goal' or 'view', got {disc_view!r}")
+        self.disc_view = disc_view
         L = self.size
         if view_mode in ("moved", "target"):
             low, high = (0.0, 0.0, 0.0, 0.0), (1.0, L, L, 1.0)
@@ -171,14 +194,17 @@ class ObjectPush(GoalEnv):
     def physics(self, agent, blocks, action):
         """``(agent [2], blocks [2, 2], action [2]) -> (agent, blocks)`` after one step."""
         move = jnp.clip(action, -1.0, 1.0) / SUBSTEPS
-        for _ in range(SUBSTEPS):
+
+        def sub_move(_, carry):
+            agent, blocks = carry
             agent = jnp.clip(agent + move, 0.0, self.size)
             new_blocks = []
             for i in range(blocks.shape[0]):
                 agent, b = self._push(agent, blocks[i], move)
                 new_blocks.append(b)
-            blocks = jnp.stack(new_blocks)
-        return agent, blocks
+            return agent, jnp.stack(new_blocks)
+
+        return jax.lax.fori_loop(0, SUBSTEPS, sub_move, (agent, blocks))
 
     # -- brax Env -------------------------------------------------------------------------
     @property
@@ -212,7 +238,7 @@ class ObjectPush(GoalEnv):
         lo, hi = self.goal_margin, self.size - self.goal_margin
         cand = jnp.clip(cand, lo, hi)
         sep = jnp.linalg.norm(cand[:, 0] - cand[:, 1], axis=-1)
-        far = jnp.all(jnp.linalg.norm(cand - agent, axis=-1) >= self.radius + 0.25, axis=-1)
+        far = jnp.all(jnp.linalg.norm(cand - agent, axis=-1) >= self.radius + 0.2, axis=-1)
         ok = (sep >= self.block_separation) & far
         blocks = cand[jnp.argmax(ok)]
         return self.make_state(agent, blocks, slots)
@@ -260,10 +286,30 @@ class ObjectPush(GoalEnv):
     def render_goal(self, view: jax.Array, mode: str = "state") -> jax.Array:
         if mode != "state":
             raise ValueError(f"push has no goal render {mode!r}; choose one of {self.render_modes}")
+        return self.goal_vector(view)
+
+    def goal_vector(self, view: jax.Array) -> jax.Array:
+        """``[..., d] -> [..., k + 2]``: colour one-hot, shape one-hot and x-y of the block that
+        moved most (the goal rendered from the view, batched)."""
         slot = self.goal_slot(view)
-        pos = self._slots(view)[slot, 1:3]
+        pos = jnp.take_along_axis(self._slots(view)[..., 1:3], slot[..., None, None], axis=-2)[..., 0, :]
         colour, shape = self._block_onehots(slot)
-        return jnp.concatenate([colour, shape, pos]).astype(jnp.float32)
+        return jnp.concatenate([colour, shape, pos], axis=-1).astype(jnp.float32)
+
+    # -- what q_φ sees ----------------------------------------------------------------------
+    def disc_features(self, view: jax.Array) -> jax.Array:
+        """``disc_view="goal"`` (default): q_φ sees the goal that the view renders to — which block
+        moved most and where it is — and nothing else (not the distractor, not the start), so that
+        π_θ putting block c at p looks to q_φ exactly like π_μ's outcome it was asked to reach.
+        ``disc_view="view"``: the whole view."""
+        return self.goal_vector(view) if self.disc_view == "goal" else view
+
+    @property
+    def disc_feature_bounds(self) -> tuple:
+        if self.disc_view == "goal":
+            spec = self.goal_spec("state")
+            return tuple(spec.low), tuple(spec.high)
+        return tuple(self.view_low), tuple(self.view_high)
 
     def goal_spec(self, mode: str) -> GoalSpec:
         self.check_render_mode(mode)

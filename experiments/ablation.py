@@ -54,7 +54,7 @@ def circle_goals(n: int = 16, centre=(5.0, 5.0), radius: float = 3.5) -> np.ndar
     return np.stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)], -1).astype(np.float32)
 
 
-def run_variant(name: str, base: GPIMConfig, seeds: int, eval_every: int, log) -> dict:
+def run_variant(name: str, base: GPIMConfig, seeds: int, eval_every: int, log, budget_s: float = 0.0) -> dict:
     cfg = dataclasses.replace(base, encoder=dataclasses.replace(base.encoder, kind="vae", **VARIANTS[name]))
     gpim = GPIM(cfg, make_env(cfg.env))
     T = gpim.T
@@ -87,6 +87,9 @@ def run_variant(name: str, base: GPIMConfig, seeds: int, eval_every: int, log) -
             f"Δr {np.round(np.asarray(m['delta_r']), 3).tolist()}  "
             f"recon {float(np.mean(m['theta/vae_recon'])):.3g} kl {float(np.mean(m['theta/vae_kl'])):.3g}  "
             f"[{time.time() - t0:.0f}s]")
+        if budget_s and time.time() - t0 > budget_s and i + 1 < n_calls:
+            log(f"{name}: wall budget {budget_s:.0f}s spent; stopping at {steps[-1]} of {cfg.total_env_steps} env steps")
+            break
     wall = time.time() - t0
 
     # latent z of goals on a circle (seed 0)
@@ -159,6 +162,8 @@ def main(argv=None) -> None:
     p.add_argument("--eval-every", type=int, default=10, help="train steps between evaluations")
     p.add_argument("--variants", default=",".join(VARIANTS))
     p.add_argument("--overrides", default="{}", help="JSON overrides of the nav2d config")
+    p.add_argument("--budget-s", type=float, default=0.0,
+                   help="per-variant wall-clock budget; a variant that spends it stops early (its env steps say where)")
     p.add_argument("--smoke", action="store_true", help="a tiny CPU run of the whole script")
     p.add_argument("--replot", action="store_true", help="only rewrite the table and plots from --out's JSON")
     args = p.parse_args(argv)
@@ -182,7 +187,8 @@ def main(argv=None) -> None:
 
     results = []
     for name in names:
-        results.append(run_variant(name, base, args.seeds, args.eval_every, lambda s: print(s, flush=True)))
+        results.append(run_variant(name, base, args.seeds, args.eval_every, lambda s: print(s, flush=True),
+                                   args.budget_s))
         (out / "ablation.json").write_text(json.dumps(
             {"device": str(jax.devices()[0].device_kind), "config": json.loads(base.to_json()),
              "seeds": args.seeds, "results": results}, indent=1))

@@ -23,6 +23,11 @@ def step(env):
     return jax.jit(env.step)
 
 
+@pytest.fixture(scope="module")
+def tasks(env):
+    return jax.jit(lambda k: env.eval_tasks(k, 32))(jax.random.PRNGKey(7))
+
+
 def run(step, state, actions):
     for a in actions:
         state = step(state, jnp.asarray(a, jnp.float32))
@@ -31,13 +36,14 @@ def run(step, state, actions):
 
 def test_registered_and_sizes(env):
     assert isinstance(make_env("push"), ObjectPush)
-    s = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    reset = jax.jit(env.reset)
+    s = reset(jax.random.PRNGKey(0))
     assert s.obs.shape == (env.observation_size,)
     assert env.goal_view(s).shape == (env.view_size,)
     ps = s.pipeline_state
     assert int(ps["slots"][0]) != int(ps["slots"][1])  # two distinct colour-shape combinations
     np.testing.assert_array_equal(ps["blocks"], ps["start"])
-    s2 = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    s2 = reset(jax.random.PRNGKey(0))
     np.testing.assert_array_equal(s.obs, s2.obs)
 
 
@@ -80,6 +86,16 @@ def test_an_off_centre_push_keeps_the_block_ahead(env, step):
     np.testing.assert_allclose(s.pipeline_state["blocks"][0], before, atol=1e-6)
 
 
+def test_contact_push_deflects_an_off_centre_block():
+    env = ObjectPush(push="contact")
+    r = env.radius
+    s = env.make_state(agent=[3.0, 5.0], blocks=[[3.2 + r, 5.0 + 0.6 * r], [1.0, 1.0]], slots=[RED_SQUARE, GREEN_CIRCLE])
+    s = jax.jit(env.step)(s, jnp.array([1.0, 0.0]))
+    b = np.asarray(s.pipeline_state["blocks"][0])
+    assert b[1] > 5.0 + 0.6 * r + 0.1  # pushed sideways, off the agent's line
+    assert np.linalg.norm(b - np.asarray(s.pipeline_state["agent"])) >= r - 1e-5
+
+
 def test_push_direction_follows_the_move(env, step):
     # agent below the block, moving up: the block goes up
     r = env.radius
@@ -88,7 +104,7 @@ def test_push_direction_follows_the_move(env, step):
     np.testing.assert_allclose(s.pipeline_state["blocks"][0], [5.0, 5.0 + r], atol=1e-5)
 
 
-def test_walls_clip(env, step):
+def test_walls_clip(env, step, tasks):
     r = env.radius
     s = env.make_state(agent=[9.6 - 2 * r, 5.0], blocks=[[9.9 - r, 5.0], [2.0, 2.0]], slots=[RED_CIRCLE, GREEN_CIRCLE])
     s = run(step, s, [[1.0, 0.0]] * 3)
@@ -105,17 +121,10 @@ def test_walls_clip(env, step):
     s = run(step, s, [[5.0, -3.0]])
     np.testing.assert_allclose(s.pipeline_state["agent"], [6.0, 4.0], atol=1e-6)
     # random rollouts keep everything inside the arena
-
-    @jax.jit
-    def random_rollout(key):
-        s = jax.vmap(env.reset)(jax.random.split(key, 64))
-
-        def body(s, k):
-            return jax.vmap(env.step)(s, jax.random.uniform(k, (64, 2), minval=-1, maxval=1) * 1.5), None
-
-        return jax.lax.scan(body, s, jax.random.split(jax.random.fold_in(key, 1), 20))[0]
-
-    s = random_rollout(jax.random.PRNGKey(3))
+    s = tasks[0]
+    vstep = jax.jit(jax.vmap(env.step))
+    for a in np.random.default_rng(3).uniform(-1.5, 1.5, (20,) + s.obs.shape[:1] + (2,)).astype(np.float32):
+        s = vstep(s, a)
     assert float(s.pipeline_state["agent"].min()) >= 0.0 and float(s.pipeline_state["agent"].max()) <= 10.0
     assert float(s.pipeline_state["blocks"].min()) >= r - 1e-6
     assert float(s.pipeline_state["blocks"].max()) <= 10.0 - r + 1e-6
@@ -128,7 +137,12 @@ def test_goal_view_holds_no_agent_position(env):
     np.testing.assert_array_equal(env.goal_view(a), env.goal_view(b))
 
 
-def test_render_encodes_the_block_that_moved_most(env):
+VIEW_MODES = ("target", "moved", "displacement")
+
+
+@pytest.mark.parametrize("view_mode", VIEW_MODES)
+def test_render_encodes_the_block_that_moved_most(view_mode):
+    env = ObjectPush(view_mode=view_mode)
     render = jax.jit(lambda v: env.render_goal(v, "state"))
     # red square moved 0.5, green circle moved |(2, 1)|: the goal is "green circle at (8, 7)"
     s = env.make_state(agent=[5.0, 5.0], blocks=[[2.5, 2.0], [8.0, 7.0]], slots=[RED_SQUARE, GREEN_CIRCLE],
@@ -137,7 +151,10 @@ def test_render_encodes_the_block_that_moved_most(env):
     slots = np.asarray(view).reshape(env.num_slots, env.slot_fields)
     np.testing.assert_allclose(slots[RED_SQUARE, :3], [1.0, 2.5, 2.0], atol=1e-6)
     np.testing.assert_allclose(slots[GREEN_CIRCLE, :3], [1.0, 8.0, 7.0], atol=1e-6)
-    np.testing.assert_allclose(np.asarray(env.moved(view))[[RED_SQUARE, GREEN_CIRCLE]], [0.5, np.sqrt(5.0)], atol=1e-4)
+    if view_mode == "target":  # a flag on the block that moved most
+        np.testing.assert_array_equal(slots[[RED_SQUARE, GREEN_CIRCLE], 3], [0.0, 1.0])
+    else:
+        np.testing.assert_allclose(np.asarray(env.moved(view))[[RED_SQUARE, GREEN_CIRCLE]], [0.5, np.sqrt(5.0)], atol=1e-4)
     np.testing.assert_array_equal(slots[RED_CIRCLE], 0.0)  # absent combinations are zeros
     np.testing.assert_array_equal(slots[GREEN_SQUARE], 0.0)
     want = [0.0, 1.0, 1.0, 0.0, 8.0, 7.0]  # colour green, shape circle, x, y
@@ -155,12 +172,11 @@ def test_render_encodes_the_block_that_moved_most(env):
         env.render_goal(view, "image")
 
 
-def test_goal_spec_matches_gpim_render():
+def test_goal_spec_matches_gpim_render(env, tasks):
     from gpim_jax.train_step import GPIM
 
-    gpim = GPIM(tiny_config(env="push"), make_env("push"))
-    env = gpim.env
-    _, views = jax.jit(lambda k: env.eval_tasks(k, 6))(jax.random.PRNGKey(0))
+    gpim = GPIM(tiny_config(env="push"), env)
+    views = tasks[1][:6]
     goals = jax.jit(gpim.render)(views)
     spec = gpim.goal_spec
     assert spec.kind == "vector"
@@ -169,7 +185,32 @@ def test_goal_spec_matches_gpim_render():
     assert np.all(np.asarray(goals) >= np.asarray(spec.low)) and np.all(np.asarray(goals) <= np.asarray(spec.high))
 
 
-def test_goal_distance_hand_computed(env):
+def test_q_phi_sees_the_rendered_goal(env, tasks):
+    from gpim_jax.train_step import GPIM
+
+    views = tasks[1]
+    feats = env.disc_features(views)
+    np.testing.assert_array_equal(feats, jax.vmap(lambda v: env.render_goal(v, "state"))(views))
+    assert env.disc_features(views[None]).shape == (1,) + feats.shape  # batched over any leading axes
+    spec = env.goal_spec("state")
+    assert env.disc_feature_bounds == (tuple(spec.low), tuple(spec.high))
+    # the distractor's position does not change what q_φ sees
+    a = env.make_state(agent=[5.0, 5.0], blocks=[[6.0, 7.0], [2.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE],
+                       start=[[4.0, 4.0], [2.0, 2.0]])
+    b = env.make_state(agent=[1.0, 9.0], blocks=[[6.0, 7.0], [8.0, 3.0]], slots=[RED_CIRCLE, GREEN_CIRCLE],
+                       start=[[5.0, 6.0], [8.0, 3.0]])
+    np.testing.assert_array_equal(env.disc_features(env.goal_view(a)), env.disc_features(env.goal_view(b)))
+    # GPIM's q_φ reads these features
+    gpim = GPIM(tiny_config(env="push"), env)
+    params = gpim.disc.init(jax.random.PRNGKey(0)).params
+    assert gpim.disc.log_probs(params, views).shape == (views.shape[0], gpim.config.num_skills)
+    whole = ObjectPush(disc_view="view")
+    np.testing.assert_array_equal(whole.disc_features(views), views)
+
+
+@pytest.mark.parametrize("view_mode", VIEW_MODES)
+def test_goal_distance_hand_computed(view_mode):
+    env = ObjectPush(view_mode=view_mode)
     s = env.make_state(agent=[5.0, 5.0], blocks=[[3.0, 4.0], [7.0, 2.0]], slots=[RED_CIRCLE, GREEN_SQUARE])
     goal = env.goal_view_for(s, 0, jnp.array([6.0, 8.0]))  # "red circle at (6, 8)"
     np.testing.assert_allclose(env.render_goal(goal, "state"), [1, 0, 1, 0, 6, 8], atol=1e-6)
@@ -194,9 +235,9 @@ def test_goal_distance_hand_computed(env):
     np.testing.assert_allclose(env.goal_distance(a, g), [[0.5, 0.1]], atol=1e-6)
 
 
-def test_eval_tasks(env):
+def test_eval_tasks(env, tasks):
     n = 32
-    s0, goals = jax.jit(lambda k: env.eval_tasks(k, n))(jax.random.PRNGKey(7))
+    s0, goals = tasks
     assert goals.shape == (n, env.view_size)
     env.validate_goal_views(np.asarray(goals), trajectory=False)
     slot = np.asarray(env.goal_slot(goals))
@@ -217,7 +258,9 @@ def test_eval_tasks(env):
 def test_tiny_train_step_runs_under_jit():
     from gpim_jax.train_step import init_state, make_train_call
 
-    cfg = tiny_config(env="push")
+    from gpim_jax.config import DiscConfig, SACConfig
+
+    cfg = tiny_config(env="push", sac=SACConfig(hidden=16, layers=1, batch_size=8), disc=DiscConfig(hidden=16, layers=1))
     env = make_env("push")
     state = init_state(cfg, env)
     call = make_train_call(cfg, env, 1)
