@@ -16,6 +16,8 @@ _REGISTRY = {
     "fourrooms": "envs.gridworld:FourRooms",
     "archery": "envs.archery:Archery",
     "archery_stochastic": "envs.archery:ArcheryStochastic",
+    "halfcheetah": "envs.mujoco:HalfCheetah",
+    "swimmer": "envs.mujoco:Swimmer",
 }
 
 ENV_NAMES = tuple(sorted(_REGISTRY))
