@@ -18,6 +18,7 @@ _REGISTRY = {
     "archery_stochastic": "envs.archery:ArcheryStochastic",
     "halfcheetah": "envs.mujoco:HalfCheetah",
     "swimmer": "envs.mujoco:Swimmer",
+    "fetch": "envs.fetch:Fetch",
 }
 
 ENV_NAMES = tuple(sorted(_REGISTRY))
@@ -32,8 +33,19 @@ def env_class(name: str) -> type:
 
 
 def make_env(name: str, **kwargs) -> GoalEnv:
-    """Build the environment called ``name``."""
-    return env_class(name)(**kwargs)
+    """Build the environment called ``name`` (``kwargs``: its constructor's arguments)."""
+    cls = env_class(name)
+    try:
+        return cls(**kwargs)
+    except TypeError as e:
+        raise ValueError(f"env {name!r} does not take the arguments {sorted(kwargs)}: {e}") from None
 
 
-__all__ = ["ENV_NAMES", "GoalEnv", "GoalSpec", "env_class", "make_env", "Nav2D"]
+def env_from_config(config) -> GoalEnv:
+    """The env a :class:`gpim_jax.config.GPIMConfig` names, with its ``env_kwargs``."""
+    import json
+
+    return make_env(config.env, **(json.loads(config.env_kwargs) if config.env_kwargs else {}))
+
+
+__all__ = ["ENV_NAMES", "GoalEnv", "GoalSpec", "env_class", "env_from_config", "make_env", "Nav2D"]

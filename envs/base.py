@@ -127,6 +127,19 @@ class GoalEnv(Env):
             known = ", ".join(self.goal_sets) if self.goal_sets else "none"
             raise ValueError(f"env {self.name!r} has no goal set {name!r}; known goal sets: {known}")
 
+    def goal_valid(self, view: jax.Array) -> jax.Array:
+        """Whether a state π_μ reached (its goal view ``[..., d]``) renders to a goal at all: by
+        default every state does. Colour-shape goals name the object the agent ended at, so a
+        π_μ episode that ended at no object gives π_θ no goal."""
+        return jnp.ones(view.shape[:-1], bool)
+
+    def reset_for_goal(self, rng: jax.Array, goal_view: jax.Array) -> State:
+        """π_θ's s̃_0 for a goal rendered from ``goal_view``: by default s̃_0 ~ p_0, whatever the
+        goal. Envs whose layouts are random and whose goals name an object (colour-shape) draw
+        from p_0 given that the named object is in the scene, as their ``eval_tasks`` do."""
+        del goal_view
+        return self.reset(rng)
+
     def eval_tasks(self, key: jax.Array, n: int, goal_set: Optional[str] = None):
         """``(initial states [n], goal views [n, d])`` for evaluating π_θ. ``goal_set`` restricts
         the goals to a named set where the env defines one."""

@@ -5,10 +5,17 @@ path length 20, start at (5, 5) plus small noise, as in :mod:`envs.nav2d`). Each
 three objects with three distinct colour-shape combinations (colours red, blue × shapes circle,
 square: 4 combinations, as in the paper's Fig. 5a) at fresh positions, at least 1.6 apart. One of
 them is the target of the goal; the other two are distractors. π_θ's episode has its own fresh
-layout (s̃_0 ~ p_0), so a goal names an object that is there in 3 of 4 episodes.
+layout (s̃_0 ~ p_0 given that the goal's object is in it, see ``reset_for_goal``).
 
-* Observation: the agent's position and, per object, its offset from the agent and its colour
-  and shape one-hots (20 floats).
+* Reaching an object: with ``stop_at_object`` (default) the agent stops on the first object
+  its move passes within ``touch_radius`` (0.5) of, and stays there for the rest of the episode —
+  "the object the agent ended at" is then well defined (GoTo tasks end on reaching an object).
+  ``goal_valid``: a state renders to a goal only where the agent is at an object, so π_μ's
+  episodes that end at none give π_θ no goal (the train step swaps them for valid goals of the
+  batch). ``reset_for_goal``: π_θ's s̃_0 ~ p_0 given that the goal's object is in the scene (a
+  fresh layout, one of its three combinations replaced by the goal's if it was not drawn).
+* Observation: the agent's position, per combination a present flag and its offset, and per
+  object its offset from the agent and its colour and shape one-hots (32 floats).
 * Goal view (where distance is measured, what the goal is rendered from): the agent's distance
   to the object of each of the 4 combinations, 15 for a combination not in the episode.
 * What q_φ sees of it (``disc_features``, mode ``centred``): the present objects' distances
@@ -18,6 +25,8 @@ layout (s̃_0 ~ p_0), so a goal names an object that is there in 3 of 4 episodes
   apart by location ("far from everything", "centre"), and π_θ stayed at ≤ 12% success; with a
   sharp softmax (``softmax``, τ = 1) or a nearest-object one-hot (``nearest``), q_φ never left
   chance in 150k–250k steps (no gradient to start the skills); ``centred`` gave object skills.
+  ``touch`` adds a one-hot of the combination the agent is at (zeros when at none); ``touched``
+  is that one-hot alone.
 * Render of a state π_μ reached: the colour-shape code of the object nearest to the agent,
   as one-hot colour + one-hot shape (``code``, a text-like goal, 4 floats), or as a 50×50×3
   image of that shape in its colour on a plain background (``image``: grey; ``image_white``:
@@ -84,14 +93,20 @@ class ColourShapeNav(GoalEnv):
     has_success = True
     success_radius = 1.0
     proximity_temperature = 1.0  # τ of disc_features
-    disc_mode = "centred"  # or "softmax" / "nearest" (see the module docstring)
+    DISC_MODES = ("centred", "touch", "touched", "softmax", "nearest")  # what q_φ sees (module docstring)
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 1_280_000,
         "eval_every": 20,
     }
 
-    def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1):
+    def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1,
+                 stop_at_object: bool = True, touch_radius: float = 0.5, disc_mode: str = "centred"):
+        if disc_mode not in self.DISC_MODES:
+            raise ValueError(f"colour_shape disc_mode must be one of {self.DISC_MODES}, got {disc_mode!r}")
+        self.disc_mode = disc_mode
+        self.stop_at_object = bool(stop_at_object)
+        self.touch_radius = float(touch_radius)
         self.size = float(size)
         self.episode_length = int(episode_length)
         self.start_noise = float(start_noise)
@@ -132,7 +147,7 @@ class ColourShapeNav(GoalEnv):
 
     def state_from_layout(self, agent, combos, obj_pos) -> State:
         """An env state with the given agent position and objects (for tests and eval tasks)."""
-        pipeline = {"agent": agent, "combos": combos, "obj_pos": obj_pos}
+        pipeline = {"agent": agent, "combos": combos, "obj_pos": obj_pos, "stopped": jnp.zeros((), bool)}
         state = State(
             pipeline_state=pipeline,
             obs=self._obs(agent, combos, obj_pos),
@@ -150,21 +165,55 @@ class ColourShapeNav(GoalEnv):
         combos, obj_pos = self._layout(k_layout)
         return self.state_from_layout(agent, combos, obj_pos)
 
+    def reset_for_goal(self, rng: jax.Array, goal_view: jax.Array) -> State:
+        """s̃_0 ~ p_0 given that the goal's object is in the scene: a fresh layout in which, if the
+        goal's combination was not drawn, it replaces one of the three at random."""
+        k_reset, k_slot = jax.random.split(rng)
+        s0 = self.reset(k_reset)
+        combos = s0.pipeline_state["combos"]
+        goal = self.goal_combo(goal_view).astype(combos.dtype)
+        slot = jax.random.randint(k_slot, (), 0, NUM_OBJECTS)
+        combos = jnp.where((combos == goal).any(), combos, combos.at[slot].set(goal))
+        return self.state_from_layout(s0.pipeline_state["agent"], combos, s0.pipeline_state["obj_pos"])
+
     def step(self, state: State, action: jax.Array) -> State:
         p = state.pipeline_state
-        agent = jnp.clip(p["agent"] + jnp.clip(action, -1.0, 1.0), 0.0, self.size)
+        a = p["agent"]
+        target = jnp.clip(a + jnp.clip(action, -1.0, 1.0), 0.0, self.size)
+        stopped = p["stopped"]
+        if self.stop_at_object:
+            # the agent stops at the first object its move passes within touch_radius of
+            move = target - a
+            t = jnp.clip((p["obj_pos"] - a) @ move / (move @ move + 1e-9), 0.0, 1.0)  # [3]
+            closest = a + t[:, None] * move
+            hit = jnp.linalg.norm(p["obj_pos"] - closest, axis=-1) <= self.touch_radius
+            first = jnp.argmin(jnp.where(hit, t, jnp.inf))
+            target = jnp.where(hit.any(), p["obj_pos"][first], target)
+            target = jnp.where(stopped, a, target)
+            stopped = stopped | hit.any()
         return state.replace(
-            pipeline_state={**p, "agent": agent}, obs=self._obs(agent, p["combos"], p["obj_pos"])
+            pipeline_state={**p, "agent": target, "stopped": stopped},
+            obs=self._obs(target, p["combos"], p["obj_pos"]),
         )
 
     # -- goal contract --------------------------------------------------------------------
+    def touched(self, view: jax.Array) -> jax.Array:
+        """One-hot of the combination the agent is at (within touch_radius); zeros when at none."""
+        return jax.nn.one_hot(jnp.argmin(view, axis=-1), NUM_COMBOS) * self.goal_valid(view)[..., None]
+
     def disc_features(self, view: jax.Array) -> jax.Array:
         present = view < ABSENT
-        if self.disc_mode == "centred":  # distances relative to the scene's own mean and spread
+        if self.disc_mode == "touched":
+            return self.touched(view)
+        if self.disc_mode in ("centred", "touch"):  # distances relative to the scene's mean and spread
             n = present.sum(-1, keepdims=True)
             mean = jnp.sum(jnp.where(present, view, 0.0), -1, keepdims=True) / n
             var = jnp.sum(jnp.where(present, (view - mean) ** 2, 0.0), -1, keepdims=True) / n
-            return jnp.where(present, (view - mean) / (jnp.sqrt(var) + 1.0), 0.0)
+            centred = jnp.where(present, (view - mean) / (jnp.sqrt(var) + 1.0), 0.0)
+            if self.disc_mode == "centred":
+                return centred
+            # "touch": plus a one-hot of the combination the agent is at (zeros when at none)
+            return jnp.concatenate([centred, self.touched(view)], axis=-1)
         if self.disc_mode == "nearest":
             nearest = jax.nn.one_hot(jnp.argmin(view, axis=-1), NUM_COMBOS)
             return nearest * jnp.exp(-0.5 * (view / self.proximity_temperature) ** 2)
@@ -175,6 +224,10 @@ class ColourShapeNav(GoalEnv):
     def disc_feature_bounds(self) -> tuple:
         if self.disc_mode == "centred":
             return (-2.0,) * NUM_COMBOS, (2.0,) * NUM_COMBOS
+        if self.disc_mode == "touched":
+            return (0.0,) * NUM_COMBOS, (1.0,) * NUM_COMBOS
+        if self.disc_mode == "touch":
+            return (-2.0,) * NUM_COMBOS + (0.0,) * NUM_COMBOS, (2.0,) * NUM_COMBOS + (1.0,) * NUM_COMBOS
         return (0.0,) * NUM_COMBOS, (1.0,) * NUM_COMBOS
 
     def goal_view(self, state: State) -> jax.Array:
@@ -182,6 +235,10 @@ class ColourShapeNav(GoalEnv):
         dist = jnp.linalg.norm(p["obj_pos"] - p["agent"][None], axis=-1)  # [3]
         view = jnp.full((NUM_COMBOS,), ABSENT, jnp.float32)
         return view.at[p["combos"]].set(jnp.minimum(dist, ABSENT))
+
+    def goal_valid(self, view: jax.Array) -> jax.Array:
+        """A state renders to a goal only where the agent is at an object (within touch_radius)."""
+        return view.min(-1) <= self.touch_radius
 
     @staticmethod
     def goal_combo(view: jax.Array) -> jax.Array:

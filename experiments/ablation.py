@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs import make_env
+from envs import env_from_config
 from gpim_jax.config import EncoderConfig, GPIMConfig, with_overrides
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train_step import GPIM
@@ -56,7 +56,7 @@ def circle_goals(n: int = 16, centre=(5.0, 5.0), radius: float = 3.5) -> np.ndar
 
 def run_variant(name: str, base: GPIMConfig, seeds: int, eval_every: int, log, budget_s: float = 0.0) -> dict:
     cfg = dataclasses.replace(base, encoder=dataclasses.replace(base.encoder, kind="vae", **VARIANTS[name]))
-    gpim = GPIM(cfg, make_env(cfg.env))
+    gpim = GPIM(cfg, env_from_config(cfg))
     T = gpim.T
     per_step = cfg.env_steps_per_train_step(T)
     n_calls = math.ceil(cfg.total_env_steps / (per_step * eval_every))

@@ -48,6 +48,9 @@ class DiscConfig:
     hidden: int = 128
     layers: int = 2
     lr: float = 1e-3
+    # reward = max(log q_φ(ω|s'), log_q_floor) − log p(ω); None: unbounded. A floor keeps π_θ's
+    # critic targets bounded where q_φ is confidently wrong (log q → −∞) about π_θ's states.
+    log_q_floor: Optional[float] = None
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")
@@ -97,6 +100,7 @@ class GPIMConfig:
     goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
     theta_reward: Literal["discriminator", "constant"] = "discriminator"
     holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
+    env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
@@ -110,6 +114,12 @@ class GPIMConfig:
 
     def __post_init__(self):
         _check(self.num_skills >= 2, f"num_skills (K) must be >= 2, got {self.num_skills}")
+        if self.env_kwargs:
+            try:
+                kw = json.loads(self.env_kwargs)
+            except json.JSONDecodeError as e:
+                raise ConfigError(f"env_kwargs must be a JSON object, got {self.env_kwargs!r} ({e.msg})") from None
+            _check(isinstance(kw, dict), f"env_kwargs must be a JSON object, got {self.env_kwargs!r}")
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
         _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")

@@ -57,8 +57,10 @@ class Discriminator:
         return jax.nn.log_softmax(self.net.apply(params, self._normalise(view)), axis=-1)
 
     def reward(self, params, view, skill) -> jax.Array:
-        """log q_φ(ω|view) − log p(ω), p uniform."""
+        """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set)."""
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
+        if self.config.log_q_floor is not None:
+            logq = jnp.maximum(logq, self.config.log_q_floor)
         return logq + jnp.log(float(self.num_skills))
 
     def loss(self, params, view, skill):

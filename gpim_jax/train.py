@@ -15,7 +15,7 @@ from typing import Optional
 import jax
 import numpy as np
 
-from envs import make_env
+from envs import env_from_config
 from gpim_jax import checkpoint
 from gpim_jax.config import GPIMConfig
 from gpim_jax.evaluate import eval_tasks, make_evaluate, make_evaluate_skills
@@ -26,7 +26,7 @@ EVAL_KEY_OFFSET = 10_000  # eval goals come from PRNGKey(seed + offset): fixed f
 
 def build(config: GPIMConfig) -> GPIM:
     """Validate the config against its env (one-line errors, nothing compiled yet)."""
-    return GPIM(config, make_env(config.env))
+    return GPIM(config, env_from_config(config))
 
 
 def abstract_state(gpim: GPIM):
@@ -78,7 +78,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     call = make_train_call(config, gpim.env)
     evaluate = make_evaluate(gpim)
     evaluate_skills = make_evaluate_skills(gpim, config.num_eval_goals)
-    tasks = eval_goal_tasks(gpim)
+    tasks = None if gpim.trajectory_goals else eval_goal_tasks(gpim)  # trajectory runs score Δr (metric II)
     held_tasks = eval_goal_tasks(gpim, config.holdout_goals) if config.holdout_goals else None
     history_path = run_dir / "history.jsonl"
     eval_every_calls = max(1, config.eval_every // config.steps_per_call)

@@ -173,8 +173,9 @@ class GPIM:
         goals rendered from ``goal_views``."""
         k_reset, k_roll = jax.random.split(key)
         n = goal_views.shape[-2]
-        if s0 is None:
-            s0 = reset_batch(self.env, k_reset, n)
+        if s0 is None:  # s̃_0 ~ p_0 (given the goal's object, for envs that name objects)
+            final_views = goal_views[-1] if self.trajectory_goals else goal_views
+            s0 = jax.vmap(self.env.reset_for_goal)(jax.random.split(k_reset, n), final_views)
         sac = self.theta_sac
         if self.trajectory_goals:
 
@@ -199,11 +200,15 @@ class GPIM:
         return self.env.goal_distance(theta_traj.next_view[-1], goal_views)
 
     def hold_out(self, goal_views, skill, key):
-        """Replace the goals that lie in ``config.holdout_goals`` (and their skills) by goals of
-        the same batch that do not, so that π_θ never trains on the held-out set."""
-        if not self.config.holdout_goals:
+        """Replace the goals that lie in ``config.holdout_goals``, or that the env says render to
+        no goal (``env.goal_valid``), and their skills, by allowed goals of the same batch, so that
+        π_θ never trains on the held-out set. (final goals only; a batch without one allowed goal
+        is left as it is.)"""
+        if self.trajectory_goals:
             return goal_views, skill
-        allowed = ~self.env.in_goal_set(goal_views, self.config.holdout_goals)
+        allowed = self.env.goal_valid(goal_views)
+        if self.config.holdout_goals:
+            allowed = allowed & ~self.env.in_goal_set(goal_views, self.config.holdout_goals)
         other = jax.random.categorical(key, jnp.where(allowed, 0.0, -jnp.inf), shape=allowed.shape)
         src = jnp.where(allowed | ~allowed.any(), jnp.arange(allowed.shape[0]), other)
         return goal_views[src], skill[src]

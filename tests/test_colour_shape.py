@@ -115,3 +115,55 @@ def test_discriminator_sees_which_object_not_where(env):
 
     g = GPIM(tiny_config(env="colour_shape"), env)
     assert g.disc.features is not None  # q_φ reads these features, not the raw distances
+
+
+def test_agent_stops_at_the_first_object_its_move_touches():
+    from envs.colour_shape import ColourShapeNav
+
+    names = ["red_square", "blue_circle", "blue_square"]
+    pos = [[3.0, 2.2], [5.0, 2.0], [8.0, 8.0]]
+    env = ColourShapeNav()
+    s = _state(env, [2.0, 2.0], names, pos)
+    step = jax.jit(env.step)
+    s = step(s, jnp.array([1.0, 0.0]))  # passes 0.2 from the red square: stops on it
+    np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.2], atol=1e-6)
+    assert bool(s.pipeline_state["stopped"])
+    for a in ([1.0, 0.0], [-1.0, 1.0]):  # and stays there
+        s = step(s, jnp.array(a))
+    np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.2], atol=1e-6)
+    view = env.goal_view(s)
+    assert bool(env.goal_valid(view)) and int(env.goal_combo(view)) == combo_index("red", "square")
+    # a long move that crosses two objects stops at the first one on its way
+    s = _state(env, [4.2, 2.0], names, pos)
+    s = step(s, jnp.array([1.0, 0.0]))
+    np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [5.0, 2.0], atol=1e-6)
+    # without stop_at_object the agent walks through
+    free = ColourShapeNav(stop_at_object=False)
+    s = free.step(_state(free, [2.0, 2.0], names, pos), jnp.array([1.0, 0.0]))
+    np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.0], atol=1e-6)
+    assert bool(free.goal_valid(free.goal_view(s)))  # 0.2 from the red square: at it
+    s = free.step(s, jnp.array([1.0, 0.0]))
+    assert not bool(free.goal_valid(free.goal_view(s)))  # (4, 2): 1.0 from the blue circle
+
+
+def test_pi_theta_starts_where_its_goal_object_is(env):
+    keys = jax.random.split(jax.random.PRNGKey(5), 200)
+    goals = jax.vmap(env.view_of_combo)(jnp.arange(200, dtype=jnp.int32) % 4)
+    s0 = jax.jit(jax.vmap(env.reset_for_goal))(keys, goals)
+    combos = np.asarray(s0.pipeline_state["combos"])
+    target = np.asarray(goals.argmin(-1))
+    assert all(t in c for t, c in zip(target, combos))
+    assert all(len(set(c.tolist())) == 3 for c in combos)
+    slot = np.array([list(c).index(t) for t, c in zip(target, combos)])
+    assert len(set(slot.tolist())) == 3  # the goal's object is not always in the same slot
+
+
+def test_goals_that_name_no_object_are_replaced_by_valid_ones(env):
+    g = GPIM(tiny_config(env="colour_shape", num_skills=4), env)
+    views = jnp.array([[0.0, 3.0, 4.0, ABSENT], [2.0, 3.0, 4.0, ABSENT], [ABSENT, 3.0, 0.0, 5.0],
+                       [ABSENT, 1.0, 2.0, 3.0]])
+    skill = jnp.array([0, 1, 2, 3])
+    out_v, out_s = jax.jit(g.hold_out)(views, skill, jax.random.PRNGKey(0))
+    assert bool(env.goal_valid(out_v).all())  # only goals at an object reach π_θ
+    for v, s in zip(np.asarray(out_v), np.asarray(out_s)):  # each with its own skill
+        assert (s == 0 and v[0] == 0.0) or (s == 2 and v[2] == 0.0)

@@ -90,3 +90,20 @@ def test_discriminator_learns_to_separate_skills():
     assert float(m["disc_accuracy"][-20:].mean()) > 0.97
     r = disc.reward(st.params, centres, jnp.arange(K))
     assert np.all(np.asarray(r) > np.log(K) - 0.1)  # log q ≈ 0 at each skill's centre
+
+
+def test_log_q_floor_bounds_the_reward_from_below():
+    from gpim_jax.config import DiscConfig
+    from gpim_jax.discriminator import Discriminator
+
+    views = jax.random.uniform(jax.random.PRNGKey(1), (64, 2), minval=0.0, maxval=10.0)
+    skill = jnp.arange(64) % 8
+    free = Discriminator(DiscConfig(hidden=16), 8, (0.0, 0.0), (10.0, 10.0))
+    floored = Discriminator(DiscConfig(hidden=16, log_q_floor=-2.0), 8, (0.0, 0.0), (10.0, 10.0))
+    params = free.init(jax.random.PRNGKey(0)).params
+    # a sharp q: scale the last layer so that some log q fall far below -2
+    params = jax.tree_util.tree_map(lambda x: 30.0 * x, params)
+    r_free = np.asarray(free.reward(params, views, skill))
+    r_floor = np.asarray(floored.reward(params, views, skill))
+    assert (r_free < -2.0 + np.log(8)).any()
+    np.testing.assert_allclose(r_floor, np.maximum(r_free, -2.0 + np.log(8)), rtol=1e-5, atol=1e-5)
