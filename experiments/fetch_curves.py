@@ -1,0 +1,77 @@
+"""The two user-specified 3-D goal curves for ``fetch``, written as trajectory-goal files.
+
+    python -m experiments.fetch_curves --out runs/fetch_curves
+
+writes ``spiral.npy`` and ``helix.npy``, each ``[1, T, 3]`` float32 goal views (T = 100, the
+env's path length), for ``python -m gpim_jax evaluate --goals ...``:
+
+* spiral: (x, y, z) = (t·sin t / 50, t·cos t / 50 − 1/50, −log(t + 1) / 5)
+* helix:  (x, y, z) = (t / 5, cos t / 5 − 1/5, sin t / 5)
+
+with t = 10·k / T, k = 0..T−1 (t ∈ [0, 10)).
+
+Scaling into the workspace: both curves are given in arbitrary units around c(0) = (0, -1/50, 0)
+and (0, 0, 0). Each is mapped by g(t) = p_0 + s·(c(t) − c(0)): it starts at the gripper's start
+p_0 = ``Fetch().initial_grip`` (1.342, 0.749, 0.573) and keeps its shape (one isotropic factor,
+no rotation). s is the largest factor that keeps the whole curve inside the *comfortable*
+workspace, the box p_0 ± :data:`REACH` (0.3 m in x and y, 0.25 m in z: about what uniformly
+random actions reach in 100 steps, well inside the env's view box), capped at :data:`MAX_SCALE`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+T = 100
+T_MAX = 10.0
+REACH = np.array([0.3, 0.3, 0.25], np.float32)
+MAX_SCALE = 1.0
+
+
+def raw_curves(T: int = T, t_max: float = T_MAX) -> dict:
+    t = np.arange(T, dtype=np.float64) * (t_max / T)
+    spiral = np.stack([t * np.sin(t) / 50, t * np.cos(t) / 50 - 1 / 50, -np.log(t + 1) / 5], -1)
+    helix = np.stack([t / 5, np.cos(t) / 5 - 1 / 5, np.sin(t) / 5], -1)
+    return {"spiral": spiral, "helix": helix}
+
+
+def fit(curve: np.ndarray, start: np.ndarray, reach: np.ndarray = REACH, max_scale: float = MAX_SCALE):
+    """``start + s·(curve − curve[0])`` with the largest s ≤ max_scale inside start ± reach."""
+    rel = curve - curve[0]
+    with np.errstate(divide="ignore"):
+        lim = np.where(np.abs(rel) > 0, reach / np.maximum(np.abs(rel), 1e-12), np.inf)
+    s = float(min(max_scale, lim.min()))
+    return (start + s * rel).astype(np.float32), s
+
+
+def goal_curves(start) -> dict:
+    """name -> ([1, T, 3] float32 goal views, scale factor)."""
+    start = np.asarray(start, np.float64)
+    out = {}
+    for name, c in raw_curves().items():
+        g, s = fit(c, start)
+        out[name] = (g[None], s)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/fetch_curves")
+    args = ap.parse_args(argv)
+    from envs.fetch import Fetch
+
+    env = Fetch()
+    os.makedirs(args.out, exist_ok=True)
+    for name, (g, s) in goal_curves(env.initial_grip).items():
+        env.validate_goal_views(g, trajectory=True)
+        path = os.path.join(args.out, f"{name}.npy")
+        np.save(path, g)
+        print(f"{path}: shape {list(g.shape)}, scale {s:.4f}, min {g[0].min(0).round(3).tolist()}, "
+              f"max {g[0].max(0).round(3).tolist()}")
+
+
+if __name__ == "__main__":
+    main()
