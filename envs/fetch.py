@@ -5,7 +5,8 @@ No JAX-native Fetch exists; this one loads Gymnasium-Robotics' Fetch MJCF
 ``pip install gymnasium-robotics``; nothing is downloaded at run time) into MuJoCo MJX
 (``impl="jax"``) and drives it the way ``FetchReach`` does: an action ``a ∈ [-1, 1]^3`` moves the
 mocap body to ``gripper_link.xpos + 0.05·a`` (metres) and the mocap weld pulls the gripper there
-over ``n_substeps = 20`` physics steps of 2 ms (dt = 0.04 s per env step). The initial state is
+over ``n_substeps = 10`` physics steps of 4 ms (dt = 0.04 s per env step, as FetchReach's 20 × 2 ms;
+``Fetch(n_substeps=20, timestep=0.002)`` is FetchReach's exact integration). The initial state is
 FetchReach's: the mocap is put 0.2 m above its default target and the arm settles for 10 env steps
 (done once on the host with MuJoCo's C engine, so ``reset`` is a constant, deterministic s_0).
 
@@ -31,6 +32,24 @@ before: reset + 2 steps took 48 s (≈ 1200 s for 50 steps), compile 77 s; with 
 the full MJCF: 2.3 s (compile 53 s); with the barriers and the stripped model (this env): 1.7-1.9 s
 (≈ 430 env steps/s), compile 37-39 s. Solver iterations were not the cause (iterations 1 /
 ls_iterations 1 left the 48 s unchanged).
+
+Two further settings, measured on this env (reset + 50 random-action steps, 16 envs; "dev" is the
+largest difference of any grip position from the default-settings rollout):
+
+=====================================  ==========  ================  =========
+settings                               run         env steps/s       dev
+=====================================  ==========  ================  =========
+2 ms × 20, iterations 100 / ls 50      1.71 s      469               0
+2 ms × 20, iterations 4 / ls 4         0.94 s      850               < 0.1 mm
+2 ms × 20, iterations 2 / ls 2         0.87 s      924               0.1 mm
+4 ms × 10, iterations 4 / ls 4 (used)  0.48 s      1681              4.3 mm
+8 ms × 5, default iterations           0.45 s      1773              43 mm
+=====================================  ==========  ================  =========
+
+(compile ≈ 47 s in every case.) The Newton solver converges in a few iterations here (one weld
+plus the joint limits), but vmapped while-loops run until the slowest env stops, so capping them
+halves the cost; 4 ms steps keep the weld (solref time constant 0.02 s) well resolved. The view
+box's diagonal is 3.2 m, so 4 mm is 0.001 of the distance scale.
 
 Goal view: the ``robot0:grip`` site's world position (x, y, z), ``pipeline_state.site_xpos``.
 Renders: ``image`` (default) is a 50×50×3 float32 image in [0, 1] holding three orthogonal
@@ -61,7 +80,10 @@ import numpy as np
 from envs.base import GoalEnv, GoalSpec, State, fix_dtypes
 
 IMAGE_SIZE = 50
-N_SUBSTEPS = 20
+N_SUBSTEPS = 10
+TIMESTEP = 0.004  # s; 10 × 4 ms = FetchReach's 0.04 s per env step (it uses 20 × 2 ms)
+SOLVER_ITERATIONS = 4  # MuJoCo's defaults are 100 / 50; see the module docstring
+LS_ITERATIONS = 4
 ACTION_SCALE = 0.05  # metres of mocap displacement per unit action, as FetchReach
 # the reachable workspace of the grip site (see the module docstring), metres, world frame
 VIEW_LOW = (0.10, -0.33, -0.22)
@@ -83,7 +105,7 @@ def fetch_xml_path() -> str:
     return os.path.join(os.path.dirname(gymnasium_robotics.__file__), "envs", "assets", "fetch", "reach.xml")
 
 
-def build_model():
+def build_model(timestep: float = TIMESTEP):
     """The MuJoCo model of this env (see the module docstring for what differs from reach.xml)."""
     import mujoco
 
@@ -98,6 +120,9 @@ def build_model():
     m.geom_margin[:] = 0.0
     m.geom_gap[:] = 0.0
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    m.opt.timestep = float(timestep)
+    m.opt.iterations = SOLVER_ITERATIONS
+    m.opt.ls_iterations = LS_ITERATIONS
     # FetchReach's reset_mocap_welds: the weld's relative pose is the identity (the mocap *is*
     # the gripper's target pose), not the pose between the two bodies at qpos0
     m.eq_data[0, :10] = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
@@ -155,15 +180,18 @@ def projection_pixels(view, low, high, image_size: int = IMAGE_SIZE):
 
 # CPU preset: trajectory goals (g_t = Render(s_{t+1})), T = 100 (Table 2 path length for fetch),
 # Table 2's hidden 256 / lr 1e-4; few envs and updates so that a run ends in ~20 min on this CPU.
-# Measured env steps/s: see the commit's report (smoke run); 16 envs × 2 policies × 100 steps =
-# 3,200 env steps per train step.
+# 16 envs × 2 policies × 100 steps = 3,200 env steps per train step. Smoke run (`train --env fetch
+# --total-env-steps 12800`, another job loading the CPU, load ≈ 4.4): the first call (2 train
+# steps, compile included) took 111 s, then 793 env steps/s; 640k env steps (200 train steps) ≈
+# 13.5 min of training plus ~3 min of compiles and evaluations. (With 2 ms × 20 physics steps and
+# MuJoCo's default solver iterations the same smoke ran at 379 env steps/s.)
 PRESET = {
     "goal_mode": "trajectory",
     "num_skills": 10,
     "num_envs": 16,
     "updates_per_step": 32,
     "buffer_size": 10_000,
-    "total_env_steps": 320_000,
+    "total_env_steps": 640_000,
     "steps_per_call": 2,
     "eval_every": 20,
     "checkpoint_every": 50,
@@ -185,13 +213,13 @@ class Fetch(GoalEnv):
     view_high = VIEW_HIGH
     preset = PRESET
 
-    def __init__(self, episode_length: int = 100, n_substeps: int = N_SUBSTEPS):
+    def __init__(self, episode_length: int = 100, n_substeps: int = N_SUBSTEPS, timestep: float = TIMESTEP):
         import mujoco
         from mujoco import mjx
 
         self.episode_length = int(episode_length)
         self.n_substeps = int(n_substeps)
-        m = build_model()
+        m = build_model(timestep)
         self._mj_model = m
         self._gripper_body = int(m.body("robot0:gripper_link").id)
         self._grip_site = int(m.site("robot0:grip").id)
