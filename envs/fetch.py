@@ -59,12 +59,12 @@ projections of the point inside the fixed view box, one per channel: channel 0 a
 
 The view box (:data:`VIEW_LOW` / :data:`VIEW_HIGH`) covers the reachable workspace measured with
 100-step rollouts of constant actions in the 26 directions of {-1, 0, 1}^3 \\ 0 plus uniform random
-actions (``/tmp/fetchwork/box.py`` in the commit's report): the grip starts at
+actions (a throwaway script, not kept in the repo): the grip starts at
 (1.342, 0.749, 0.573); the constant actions reach x ∈ [0.15, 1.75], y ∈ [-0.28, 1.77],
 z ∈ [-0.17, 1.40] (with contacts off the gripper may pass through the floor and table); uniform
 random actions stay within x ∈ [1.13, 1.60], y ∈ [0.68, 1.00], z ∈ [0.31, 0.93]. The box adds
 ~5 cm on each side: x ∈ [0.10, 1.80], y ∈ [-0.33, 1.82], z ∈ [-0.22, 1.45]; ``distance_scale``
-is its diagonal (≈ 3.21 m), so a random policy's reach is ≈ 0.1 of it.
+is its diagonal (≈ 3.21 m), so a random policy's whole reach (≈ 0.47 m in x) is ≈ 0.15 of it.
 """
 
 from __future__ import annotations
