@@ -192,14 +192,32 @@ _MUJOCO_PRESET = {
 }
 
 
+# The GPU preset (applied on top of the CPU one when JAX sees an accelerator; backend mjx for the
+# halfcheetah): paper-scale batches, hundreds of envs per policy and millions of env steps.
+_MUJOCO_GPU_PRESET = {
+    "num_envs": 512,
+    "updates_per_step": 256,
+    "buffer_size": 1_000_000,
+    "total_env_steps": 10_240_000,  # 200 train steps of 512 envs × 50 steps × 2 policies
+    "steps_per_call": 10,
+    "eval_every": 20,
+    "checkpoint_every": 100,
+    "num_eval_goals": 50,
+    "sac": {"hidden": 256, "lr": 1e-4, "batch_size": 512},
+    "disc": {"hidden": 256, "lr": 1e-4},
+}
+
+
 class HalfCheetah(BraxGoalEnv):
     """brax halfcheetah; view = torso (x, z)."""
 
     name = "halfcheetah"
     brax_name = "halfcheetah"
+    view_names = ("torso x", "torso z")
     view_low = (-5.0, -0.5)
     view_high = (15.0, 2.0)
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}}
+    gpu_preset = _MUJOCO_GPU_PRESET
 
     def goal_view(self, state: State) -> jax.Array:
         pos = state.pipeline_state.x.pos[0]  # torso xyz
@@ -210,11 +228,13 @@ class Swimmer(BraxGoalEnv):
     """brax swimmer (generalized backend only); view = tip (x, y) = q[0:2]."""
 
     name = "swimmer"
+    view_names = ("tip x", "tip y")
     brax_name = "swimmer"
     backends = ("generalized",)
     view_low = (-1.5, -1.5)
     view_high = (1.5, 1.5)
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 3}}
+    gpu_preset = _MUJOCO_GPU_PRESET
 
     def __init__(self, backend: str = "auto", episode_length: int = 50, **brax_kwargs):
         # brax has no mjx swimmer: "auto" means generalized here, on GPU too

@@ -98,7 +98,9 @@ class GPIMConfig:
     num_envs: int = 64  # vmapped environments per policy
     goal_render: str = "auto"  # the env's render mode for goals; auto = the env's default
     goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
-    theta_reward: Literal["discriminator", "constant"] = "discriminator"
+    # π_θ's reward: GPIM's log q_φ(ω|s̃') − log p(ω); "constant" (0, an ablation); "l2": the paper's
+    # L2 Distance baseline, −‖view(s̃') − goal view‖ / distance_scale (privileged: it reads the state)
+    theta_reward: Literal["discriminator", "constant", "l2"] = "discriminator"
     holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
@@ -130,8 +132,8 @@ class GPIMConfig:
         _check(self.num_eval_goals >= 1, f"num_eval_goals must be >= 1, got {self.num_eval_goals}")
         _check(self.goal_mode in ("final", "trajectory"), f"goal_mode must be final or trajectory, got {self.goal_mode!r}")
         _check(
-            self.theta_reward in ("discriminator", "constant"),
-            f"theta_reward must be discriminator or constant, got {self.theta_reward!r}",
+            self.theta_reward in ("discriminator", "constant", "l2"),
+            f"theta_reward must be discriminator, constant or l2, got {self.theta_reward!r}",
         )
         _check(
             not (self.holdout_goals and self.goal_mode == "trajectory"),
@@ -175,13 +177,25 @@ def with_overrides(config: GPIMConfig, overrides: dict) -> GPIMConfig:
     return dataclasses.replace(config, **kw)
 
 
-def preset(env: str) -> GPIMConfig:
-    """The CPU default of each environment (the one ``make train ENV=...`` runs): GPIM's defaults
-    with the env class's ``preset`` overrides."""
+def on_accelerator() -> bool:
+    import jax
+
+    return jax.default_backend() in ("gpu", "cuda", "rocm", "tpu")
+
+
+def preset(env: str, accelerator: Optional[bool] = None) -> GPIMConfig:
+    """The default of each environment (the one ``make train ENV=...`` runs): GPIM's defaults with
+    the env class's ``preset`` overrides (the CPU preset), and on an accelerator (``accelerator``
+    None: whether JAX sees one) its ``gpu_preset`` overrides on top, where the env has one."""
     from envs import env_class
 
     try:
         cls = env_class(env)
     except ValueError as e:
         raise ConfigError(str(e)) from None
-    return with_overrides(GPIMConfig(env=env), getattr(cls, "preset", {}))
+    config = with_overrides(GPIMConfig(env=env), getattr(cls, "preset", {}))
+    if accelerator is None:
+        accelerator = on_accelerator()
+    if accelerator and getattr(cls, "gpu_preset", None):
+        config = with_overrides(config, cls.gpu_preset)
+    return config

@@ -248,6 +248,8 @@ class GPIM:
     def theta_batch(self, disc_params, b) -> Transition:
         if self.config.theta_reward == "constant":  # ablation: q_φ does not teach π_θ
             reward = jnp.zeros_like(b["done"])
+        elif self.config.theta_reward == "l2":  # baseline: distance of s̃' to the goal's state
+            reward = -self.env.goal_distance(b["next_view"], b["goal_view"])
         else:
             reward = self.disc.reward(disc_params, b["next_view"], b["skill"])
         next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None

@@ -63,3 +63,25 @@ def test_constant_reward_ablation_gives_zero_theta_reward():
     state, m = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
     assert float(m["theta/reward"]) == 0.0
     assert float(m["mu/rollout_reward"]) != 0.0
+
+
+def test_l2_baseline_reward_is_minus_the_normalised_distance_to_the_goal():
+    cfg = tiny_config(goal_render="state", theta_reward="l2")
+    env = make_env("nav2d")
+    gpim = GPIM(cfg, env)
+    b = {"obs": jnp.zeros((3, env.observation_size)), "action": jnp.zeros((3, 2)), "done": jnp.zeros(3),
+         "next_obs": jnp.zeros((3, env.observation_size)), "skill": jnp.zeros(3, jnp.int32),
+         "next_view": jnp.array([[1.0, 1.0], [5.0, 5.0], [0.0, 0.0]]),
+         "goal_view": jnp.array([[4.0, 5.0], [5.0, 5.0], [6.0, 8.0]])}
+    tr = gpim.theta_batch(None, b)  # q_φ is not read
+    np.testing.assert_allclose(np.asarray(tr.reward), [-0.5, 0.0, -1.0], atol=1e-6)
+
+
+def test_gpu_preset_applies_only_on_an_accelerator():
+    from gpim_jax.config import preset
+
+    cpu, gpu = preset("halfcheetah", accelerator=False), preset("halfcheetah", accelerator=True)
+    assert cpu.goal_mode == gpu.goal_mode == "trajectory"
+    assert gpu.num_envs >= 256 > cpu.num_envs and gpu.total_env_steps > cpu.total_env_steps
+    assert preset("nav2d", accelerator=True) == preset("nav2d", accelerator=False)  # no GPU preset there
+    assert preset("halfcheetah") == cpu  # this test runs on CPU

@@ -1,0 +1,200 @@
+"""MuJoCo trajectory imitation (the paper's Fig. 5 d–f and metric II): halfcheetah, swimmer, fetch.
+
+Trains GPIM with the env's preset (the CPU preset here, the GPU preset where JAX sees a GPU),
+then scores metric II — the trajectory-average normalised distance (1/T) Σ_t ‖s̃_{t+1} − g_t‖ /
+scale — on 50 goal trajectories that π_μ (deterministic, random skills) renders, for
+
+* GPIM's π_θ (deterministic),
+* a random policy (uniform actions),
+* with ``--l2``: π_θ of a second run, identical but rewarded by plain L2 distance on states
+  (``theta_reward="l2"``, the paper's *L2 Distance* baseline; it reads the goal's state).
+
+Writes to ``--out``: the run directories (``gpim/``, ``l2/``), ``goals.npy`` (the 50 goal
+trajectories, [50, T, d]), ``mujoco.json`` (all figures, wall times, env steps/s, device),
+``curve.png`` (metric II against env steps for each run) and ``tracking.png`` (goal and achieved
+positions over time for three goals: the paper's Fig. 5 d–f), and ``expert.html`` /
+``imitation.html`` (brax's viewer of π_μ's first goal rollout and π_θ's imitation of it).
+
+    python -m experiments.mujoco --env halfcheetah --out runs/hc --l2
+    python -m experiments.mujoco --env halfcheetah --out runs/hc --eval-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from gpim_jax.config import preset, with_overrides
+from gpim_jax.evaluate import make_evaluate
+from gpim_jax.rollout import rollout
+from gpim_jax.train import load_run, train
+
+N_GOALS = 50
+GOAL_SEED = 2024
+
+
+def pi_mu_goals(gpim, state, n: int = N_GOALS, seed: int = GOAL_SEED) -> np.ndarray:
+    """``[n, T, d]``: the views s_1..s_T of π_μ's deterministic rollouts for random skills."""
+    k_skill, k_roll = jax.random.split(jax.random.PRNGKey(seed))
+    skill = jax.random.randint(k_skill, (n,), 0, gpim.config.num_skills)
+    traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=True))(state.mu.params, k_roll)
+    return np.asarray(jnp.swapaxes(traj.next_view, 0, 1))
+
+
+def random_policy_distance(gpim, goals: np.ndarray, seed: int = GOAL_SEED + 1) -> np.ndarray:
+    """Metric II per goal of uniform random actions from fresh s̃_0."""
+    env = gpim.env
+    n = goals.shape[0]
+
+    def run(key):
+        k_reset, k_roll = jax.random.split(key)
+        s0 = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+
+        def policy(obs, t, k):
+            return jax.random.uniform(k, (n, env.action_size), minval=-1.0, maxval=1.0)
+
+        _, traj = rollout(env, s0, policy, k_roll, gpim.T)
+        achieved = jnp.swapaxes(traj.next_view, 0, 1)
+        return env.goal_distance(achieved, jnp.asarray(goals)).mean(-1)
+
+    return np.asarray(jax.jit(run)(jax.random.PRNGKey(seed)))
+
+
+def theta_distance(gpim, state, goals: np.ndarray, seed: int = GOAL_SEED + 2):
+    r = make_evaluate(gpim)(state, jnp.asarray(goals), jax.random.PRNGKey(seed))
+    return np.asarray(r["trajectory"]), np.asarray(r["achieved"])
+
+
+def pipeline_states(gpim, state, goals_tm, skill=None, seed: int = 0):
+    """One rollout's brax pipeline states (π_μ with ``skill``, else π_θ on ``goals_tm`` [T, d])."""
+    env = gpim.env
+    key = jax.random.PRNGKey(seed)
+    s = jax.jit(env.reset)(key)
+    step = jax.jit(env.step)
+    if skill is not None:
+        onehot = jax.nn.one_hot(jnp.asarray([skill]), gpim.config.num_skills)
+        act = jax.jit(lambda o: gpim.mu_sac.act_from_features(
+            state.mu.params, jnp.concatenate([o[None], onehot], -1), key, True)[0])
+    else:
+        sac = gpim.theta_sac
+
+        def _act(o, g):
+            feat = sac.encode_goal(state.theta.params["encoder"], gpim.render(g[None]))
+            return sac.act_from_features(state.theta.params, jnp.concatenate([o[None], feat], -1), key, True)[0]
+
+        act_j = jax.jit(_act)
+    out = [s.pipeline_state]
+    for t in range(gpim.T):
+        a = act(s.obs) if skill is not None else act_j(s.obs, jnp.asarray(goals_tm[t]))
+        s = step(s, a)
+        out.append(s.pipeline_state)
+    return out
+
+
+def write_html(env, states, path: Path) -> bool:
+    try:
+        from brax.io import html
+
+        path.write_text(html.render(env._env.sys.tree_replace({"opt.timestep": env._env.dt}), states))
+        return True
+    except Exception as e:  # the viewer is a convenience; the figures do not depend on it
+        print(f"note: brax html viewer failed ({type(e).__name__}: {e})")
+        return False
+
+
+def plot(out: Path, runs: dict, goals, achieved, env) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, hist in runs.items():
+        xs = [h["env_steps"] for h in hist if "eval_distance" in h]
+        ys = [h["eval_distance"] for h in hist if "eval_distance" in h]
+        ax.plot(xs, ys, marker="o", ms=3, label=name)
+    ax.set_xlabel("env steps (both policies)")
+    ax.set_ylabel("metric II (Δr on π_μ's goals)")
+    ax.set_title(env.name)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "curve.png", dpi=120)
+    plt.close(fig)
+
+    d = goals.shape[-1]
+    labels = getattr(env, "view_names", None) or [f"view[{i}]" for i in range(d)]
+    fig, axes = plt.subplots(d, 3, figsize=(11, 2.6 * d), squeeze=False)
+    for j in range(3):
+        for i in range(d):
+            ax = axes[i, j]
+            ax.plot(goals[j, :, i], "k--", label="goal (π_μ)")
+            ax.plot(achieved[j, :, i], "C1", label="π_θ")
+            ax.set_ylabel(labels[i])
+            if i == 0:
+                ax.set_title(f"goal {j}")
+        axes[-1, j].set_xlabel("t")
+    axes[0, 0].legend()
+    fig.tight_layout()
+    fig.savefig(out / "tracking.png", dpi=120)
+    plt.close(fig)
+
+
+def history(run_dir: Path) -> list:
+    p = run_dir / "history.jsonl"
+    return [json.loads(line) for line in p.read_text().splitlines()] if p.exists() else []
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--env", default="halfcheetah")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--overrides", default="{}", help="JSON overrides of the env's preset")
+    ap.add_argument("--l2", action="store_true", help="also train the L2-distance baseline")
+    ap.add_argument("--eval-only", action="store_true")
+    ap.add_argument("--no-html", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = with_overrides(preset(args.env), json.loads(args.overrides))
+    runs = {"gpim": cfg}
+    if args.l2:
+        runs["l2"] = with_overrides(cfg, {"theta_reward": "l2"})
+    result = {"env": args.env, "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
+              "overrides": json.loads(args.overrides), "runs": {}}
+    for name, c in runs.items():
+        t0 = time.time()
+        summary = None if args.eval_only else train(c, out / name)
+        result["runs"][name] = {"train_summary": summary, "command_wall_s": round(time.time() - t0, 1)}
+
+    gpim, state = load_run(out / "gpim")
+    goals = pi_mu_goals(gpim, state)
+    np.save(out / "goals.npy", goals)
+    d_theta, achieved = theta_distance(gpim, state, goals)
+    d_rand = random_policy_distance(gpim, goals)
+    figures = {"gpim": d_theta, "random": d_rand}
+    if args.l2:
+        g2, s2 = load_run(out / "l2")
+        figures["l2"] = theta_distance(g2, s2, goals)[0]
+    result["metric_II"] = {k: {"mean": float(v.mean()), "std": float(v.std()), "per_goal": v.round(5).tolist()}
+                           for k, v in figures.items()}
+    result["ratios"] = {f"gpim/{k}": float(d_theta.mean() / figures[k].mean()) for k in figures if k != "gpim"}
+    result["goal_spread"] = float(np.linalg.norm(goals[:, -1] - goals[:, :1].mean(0), axis=-1).mean()
+                                  / gpim.env.distance_scale)
+    plot(out, {k: history(out / k) for k in runs}, goals, achieved, gpim.env)
+    if not args.no_html and hasattr(gpim.env, "_env"):
+        skill0 = int(jax.random.randint(jax.random.split(jax.random.PRNGKey(GOAL_SEED))[0], (N_GOALS,), 0,
+                                        gpim.config.num_skills)[0])
+        write_html(gpim.env, pipeline_states(gpim, state, None, skill=skill0), out / "expert.html")
+        write_html(gpim.env, pipeline_states(gpim, state, goals[0]), out / "imitation.html")
+    (out / "mujoco.json").write_text(json.dumps(result, indent=1))
+    print(json.dumps({k: v["mean"] for k, v in result["metric_II"].items()} | result["ratios"], indent=1))
+
+
+if __name__ == "__main__":
+    main()
