@@ -18,7 +18,7 @@ layout (s̃_0 ~ p_0 given that the goal's object is in it, see ``reset_for_goal`
   object its offset from the agent and its colour and shape one-hots (32 floats).
 * Goal view (where distance is measured, what the goal is rendered from): the agent's distance
   to the object of each of the 4 combinations, 15 for a combination not in the episode.
-* What q_φ sees of it (``disc_features``, mode ``centred``): the present objects' distances
+* What q_φ sees of it (``disc_features``; default mode ``touched``, below). Mode ``centred``: the present objects' distances
   relative to the scene's own mean and spread, (d − mean)/(std + 1), 0 for absent ones. This
   says which object the agent is closer to than to the others, but not where in the room it is,
   so π_μ's skills cannot differ by location. Measured: with the raw distances q_φ told skills
@@ -94,14 +94,19 @@ class ColourShapeNav(GoalEnv):
     success_radius = 1.0
     proximity_temperature = 1.0  # τ of disc_features
     DISC_MODES = ("centred", "touch", "touched", "softmax", "nearest")  # what q_φ sees (module docstring)
+    # CPU preset (measured best of the configs tried, experiments/results/colour_shape/README.md):
+    # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
+    # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here.
     preset = {
         "num_skills": NUM_COMBOS,
-        "total_env_steps": 1_280_000,
-        "eval_every": 20,
+        "total_env_steps": 3_840_000,
+        "eval_every": 40,
+        "disc": {"log_q_floor": -5.0},
+        "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128},
     }
 
     def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1,
-                 stop_at_object: bool = True, touch_radius: float = 0.5, disc_mode: str = "centred"):
+                 stop_at_object: bool = True, touch_radius: float = 0.5, disc_mode: str = "touched"):
         if disc_mode not in self.DISC_MODES:
             raise ValueError(f"colour_shape disc_mode must be one of {self.DISC_MODES}, got {disc_mode!r}")
         self.disc_mode = disc_mode

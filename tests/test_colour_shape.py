@@ -96,7 +96,10 @@ def test_holdout_needs_a_known_goal_set():
         build(tiny_config(env="nav2d", holdout_goals="blue_circle"))
 
 
-def test_discriminator_sees_which_object_not_where(env):
+def test_discriminator_sees_which_object_not_where():
+    from envs.colour_shape import ColourShapeNav
+
+    env = ColourShapeNav(disc_mode="centred")
     names = ["red_square", "blue_circle", "blue_square"]
     pos = jnp.array([[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
     a = env.goal_view(_state(env, [2.0, 2.5], names, pos))
@@ -115,6 +118,16 @@ def test_discriminator_sees_which_object_not_where(env):
 
     g = GPIM(tiny_config(env="colour_shape"), env)
     assert g.disc.features is not None  # q_φ reads these features, not the raw distances
+    assert tuple(g.disc.view_low) == env.disc_feature_bounds[0]
+
+
+def test_default_discriminator_sees_only_the_object_the_agent_is_at(env):
+    assert env.disc_mode == "touched"
+    views = jnp.array([[0.3, 3.0, ABSENT, 4.0], [2.0, 3.0, ABSENT, 0.0], [2.0, 0.6, ABSENT, 0.9]])
+    f = np.asarray(env.disc_features(views))
+    np.testing.assert_array_equal(f, [[1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0]])  # 0.6 > touch radius
+    with pytest.raises(ValueError, match="disc_mode"):
+        type(env)(disc_mode="psychic")
 
 
 def test_agent_stops_at_the_first_object_its_move_touches():

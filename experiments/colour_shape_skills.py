@@ -1,0 +1,32 @@
+"""Which object each π_μ skill of a colour_shape run ends at, and π_θ's success on π_μ's goals.
+
+    python -m experiments.colour_shape_skills RUN_DIR
+
+Prints, for deterministic and sampled π_μ (256 episodes, skills in turn), the fraction of
+episodes that end at an object, a [skill × combination] count matrix of where they end (rows:
+skills; columns: red circle, red square, blue circle, blue square), and π_θ's success on the
+valid ones among those goals.
+"""
+import sys, jax, jax.numpy as jnp, numpy as np
+from gpim_jax.train import load_run
+gpim, state = load_run(sys.argv[1])
+K = gpim.config.num_skills
+n = 256
+skill = jnp.arange(n) % K
+for det in (True, False):
+    traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=det))(state.mu.params, jax.random.PRNGKey(1))
+    v = np.asarray(traj.next_view[-1])
+    at = v.min(-1) <= 0.5
+    combo = v.argmin(-1)
+    print("deterministic" if det else "sampled", "at an object:", at.mean().round(2))
+    M = np.zeros((K, 4), int)
+    for s, c, a in zip(np.asarray(skill), combo, at):
+        if a: M[s, c] += 1
+    print(M)
+    # θ given those goals
+    gv = traj.next_view[-1]
+    tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True))(state.theta.params, jax.random.PRNGKey(2))
+    tv = np.asarray(tt.next_view[-1])
+    ok = at
+    print("theta success on valid goals:", np.mean((np.take_along_axis(tv, combo[:, None], 1)[:, 0] <= 1.0)[ok]).round(2),
+          "theta at any object:", (tv.min(-1) <= 0.5).mean().round(2))
