@@ -25,8 +25,9 @@ layout (s̃_0 ~ p_0 given that the goal's object is in it, see ``reset_for_goal`
   apart by location ("far from everything", "centre"), and π_θ stayed at ≤ 12% success; with a
   sharp softmax (``softmax``, τ = 1) or a nearest-object one-hot (``nearest``), q_φ never left
   chance in 150k–250k steps (no gradient to start the skills); ``centred`` gave object skills.
-  ``touch`` adds a one-hot of the combination the agent is at (zeros when at none); ``touched``
-  is that one-hot alone.
+  ``touch`` adds a one-hot of the combination the agent is at (zeros when at none): skills then
+  hovered near objects without touching them (0.20 success at 640k env steps). ``touched``, that
+  one-hot alone, is the default: 0.56 at 3.84M (experiments/results/colour_shape/README.md).
 * Render of a state π_μ reached: the colour-shape code of the object nearest to the agent,
   as one-hot colour + one-hot shape (``code``, a text-like goal, 4 floats), or as a 50×50×3
   image of that shape in its colour on a plain background (``image``: grey; ``image_white``:
@@ -63,7 +64,7 @@ BLUE_CIRCLE = combo_index("blue", "circle")
 
 
 def combo_code(combo: jax.Array) -> jax.Array:
-    """Combination index -> one-hot colour (3) ++ one-hot shape (3)."""
+    """Combination index -> one-hot colour (2) ++ one-hot shape (2)."""
     colour, shape = combo // len(SHAPES), combo % len(SHAPES)
     return jnp.concatenate([jax.nn.one_hot(colour, len(COLOURS)), jax.nn.one_hot(shape, len(SHAPES))])
 

@@ -9,24 +9,29 @@ valid ones among those goals.
 """
 import sys, jax, jax.numpy as jnp, numpy as np
 from gpim_jax.train import load_run
-gpim, state = load_run(sys.argv[1])
-K = gpim.config.num_skills
-n = 256
-skill = jnp.arange(n) % K
-for det in (True, False):
-    traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=det))(state.mu.params, jax.random.PRNGKey(1))
-    v = np.asarray(traj.next_view[-1])
-    at = v.min(-1) <= 0.5
-    combo = v.argmin(-1)
-    print("deterministic" if det else "sampled", "at an object:", at.mean().round(2))
-    M = np.zeros((K, 4), int)
-    for s, c, a in zip(np.asarray(skill), combo, at):
-        if a: M[s, c] += 1
-    print(M)
-    # θ given those goals
-    gv = traj.next_view[-1]
-    tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True))(state.theta.params, jax.random.PRNGKey(2))
-    tv = np.asarray(tt.next_view[-1])
-    ok = at
-    print("theta success on valid goals:", np.mean((np.take_along_axis(tv, combo[:, None], 1)[:, 0] <= 1.0)[ok]).round(2),
-          "theta at any object:", (tv.min(-1) <= 0.5).mean().round(2))
+def main(run_dir):
+    gpim, state = load_run(run_dir)
+    K = gpim.config.num_skills
+    n = 256
+    skill = jnp.arange(n) % K
+    for det in (True, False):
+        traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=det))(state.mu.params, jax.random.PRNGKey(1))
+        v = np.asarray(traj.next_view[-1])
+        at = v.min(-1) <= 0.5
+        combo = v.argmin(-1)
+        print("deterministic" if det else "sampled", "at an object:", at.mean().round(2))
+        M = np.zeros((K, 4), int)
+        for s, c, a in zip(np.asarray(skill), combo, at):
+            if a: M[s, c] += 1
+        print(M)
+        # θ given those goals
+        gv = traj.next_view[-1]
+        tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True))(state.theta.params, jax.random.PRNGKey(2))
+        tv = np.asarray(tt.next_view[-1])
+        ok = at
+        print("theta success on valid goals:", np.mean((np.take_along_axis(tv, combo[:, None], 1)[:, 0] <= 1.0)[ok]).round(2),
+              "theta at any object:", (tv.min(-1) <= 0.5).mean().round(2))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])

@@ -184,6 +184,7 @@ def main(argv=None) -> None:
     result["metric_II"] = {k: {"mean": float(v.mean()), "std": float(v.std()), "per_goal": v.round(5).tolist()}
                            for k, v in figures.items()}
     result["ratios"] = {f"gpim/{k}": float(d_theta.mean() / figures[k].mean()) for k in figures if k != "gpim"}
+    # how far the goals go: mean distance of their final points from their mean start, / scale
     result["goal_spread"] = float(np.linalg.norm(goals[:, -1] - goals[:, :1].mean(0), axis=-1).mean()
                                   / gpim.env.distance_scale)
     plot(out, {k: history(out / k) for k in runs}, goals, achieved, gpim.env)
