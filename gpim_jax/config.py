@@ -51,6 +51,11 @@ class DiscConfig:
     # reward = max(log q_φ(ω|s'), log_q_floor) − log p(ω); None: unbounded. A floor keeps π_θ's
     # critic targets bounded where q_φ is confidently wrong (log q → −∞) about π_θ's states.
     log_q_floor: Optional[float] = None
+    # States that render no goal (the env's ``goal_valid`` is False, e.g. a colour-shape agent at
+    # no object) carry no skill: q_φ does not train on them and their reward is 0, i.e.
+    # log q_φ(ω|s') := log p(ω). Otherwise "being nowhere" is itself a discriminable outcome that
+    # one skill can own. Envs whose every state renders a goal are unaffected.
+    mask_goalless: bool = True
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")

@@ -32,6 +32,7 @@ class Discriminator:
     view_low: Sequence[float]  # bounds of the features q_φ sees, rescaled to [-1, 1]
     view_high: Sequence[float]
     features: Optional[Callable] = None  # view -> what q_φ sees (the env's disc_features)
+    informative: Optional[Callable] = None  # view -> bool: whether it carries a skill (goal_valid)
 
     @property
     def net(self) -> DiscriminatorNet:
@@ -56,18 +57,35 @@ class Discriminator:
         """log q_φ(·|view): ``[..., K]``."""
         return jax.nn.log_softmax(self.net.apply(params, self._normalise(view)), axis=-1)
 
+    def mask(self, view) -> Optional[jax.Array]:
+        """Which views q_φ scores (``[...]`` bool), or None for all: with ``mask_goalless``, the
+        views the env says render a goal."""
+        if self.informative is None or not self.config.mask_goalless:
+            return None
+        return self.informative(view)
+
     def reward(self, params, view, skill) -> jax.Array:
-        """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set)."""
+        """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set;
+        0 on masked views, see ``DiscConfig.mask_goalless``)."""
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
         if self.config.log_q_floor is not None:
             logq = jnp.maximum(logq, self.config.log_q_floor)
-        return logq + jnp.log(float(self.num_skills))
+        r = logq + jnp.log(float(self.num_skills))
+        m = self.mask(view)
+        return r if m is None else jnp.where(m, r, 0.0)
 
     def loss(self, params, view, skill):
+        """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
+        ones; 0 where a batch has none)."""
         logp = self.log_probs(params, view)
         logq = jnp.take_along_axis(logp, skill[..., None], axis=-1)[..., 0]
-        accuracy = jnp.mean(jnp.argmax(logp, axis=-1) == skill)
-        return -jnp.mean(logq), accuracy
+        hit = (jnp.argmax(logp, axis=-1) == skill).astype(jnp.float32)
+        m = self.mask(view)
+        if m is None:
+            return -jnp.mean(logq), jnp.mean(hit)
+        w = m.astype(jnp.float32)
+        n = jnp.maximum(w.sum(), 1.0)
+        return -(w * logq).sum() / n, (w * hit).sum() / n
 
     def update(self, state: DiscState, view, skill):
         (loss, acc), grads = jax.value_and_grad(self.loss, has_aux=True)(state.params, view, skill)

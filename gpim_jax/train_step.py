@@ -98,7 +98,9 @@ class GPIM:
         encoder = make_goal_encoder(cfg, self.env, mode)
         object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder))
         object.__setattr__(
-            self, "disc", Discriminator(cfg.disc, cfg.num_skills, *self.env.disc_feature_bounds, self.env.disc_features)
+            self, "disc", Discriminator(
+                cfg.disc, cfg.num_skills, *self.env.disc_feature_bounds, self.env.disc_features, self.env.goal_valid
+            ),
         )
 
     # -- shapes ---------------------------------------------------------------------------
