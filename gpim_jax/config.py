@@ -52,10 +52,13 @@ class DiscConfig:
     # critic targets bounded where q_φ is confidently wrong (log q → −∞) about π_θ's states.
     log_q_floor: Optional[float] = None
     # States that render no goal (the env's ``goal_valid`` is False, e.g. a colour-shape agent at
-    # no object) carry no skill: q_φ does not train on them and their reward is 0, i.e.
-    # log q_φ(ω|s') := log p(ω). Otherwise "being nowhere" is itself a discriminable outcome that
-    # one skill can own. Envs whose every state renders a goal are unaffected.
-    mask_goalless: bool = True
+    # no object) carry no skill: with a value here, q_φ does not train on them and they are
+    # scored as if log q_φ(ω|s') were this value, for every skill. Without it "being nowhere" is
+    # itself a discriminable outcome that one skill can own (measured on colour-shape: one of K=4
+    # skills ended at no object). A low value (e.g. the log q floor) makes ending at no goal as bad
+    # as being confidently mis-classified; log(1/K) would make it neutral (reward 0). None: such
+    # views are scored by q_φ like any other. Envs whose every state renders a goal are unaffected.
+    goalless_log_q: Optional[float] = None
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")

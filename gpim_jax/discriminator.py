@@ -58,21 +58,22 @@ class Discriminator:
         return jax.nn.log_softmax(self.net.apply(params, self._normalise(view)), axis=-1)
 
     def mask(self, view) -> Optional[jax.Array]:
-        """Which views q_φ scores (``[...]`` bool), or None for all: with ``mask_goalless``, the
-        views the env says render a goal."""
-        if self.informative is None or not self.config.mask_goalless:
+        """Which views q_φ scores (``[...]`` bool), or None for all: with ``goalless_log_q`` set,
+        the views the env says render a goal."""
+        if self.informative is None or self.config.goalless_log_q is None:
             return None
         return self.informative(view)
 
     def reward(self, params, view, skill) -> jax.Array:
         """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set;
-        0 on masked views, see ``DiscConfig.mask_goalless``)."""
+        ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``)."""
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
         if self.config.log_q_floor is not None:
             logq = jnp.maximum(logq, self.config.log_q_floor)
-        r = logq + jnp.log(float(self.num_skills))
         m = self.mask(view)
-        return r if m is None else jnp.where(m, r, 0.0)
+        if m is not None:
+            logq = jnp.where(m, logq, self.config.goalless_log_q)
+        return logq + jnp.log(float(self.num_skills))
 
     def loss(self, params, view, skill):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in

@@ -109,11 +109,11 @@ def test_log_q_floor_bounds_the_reward_from_below():
     np.testing.assert_allclose(r_floor, np.maximum(r_free, -2.0 + np.log(8)), rtol=1e-5, atol=1e-5)
 
 
-def test_goalless_views_get_zero_reward_and_no_discriminator_gradient():
-    """With ``mask_goalless`` q_φ neither scores nor trains on views that render no goal."""
+def test_goalless_views_get_a_fixed_reward_and_no_discriminator_gradient():
+    """With ``goalless_log_q`` q_φ neither scores nor trains on views that render no goal."""
     informative = lambda v: v[..., 0] < 5.0  # left half carries a skill, right half none
-    masked = Discriminator(DiscConfig(hidden=16), 4, (0.0, 0.0), (10.0, 10.0), informative=informative)
-    plain = Discriminator(DiscConfig(hidden=16, mask_goalless=False), 4, (0.0, 0.0), (10.0, 10.0),
+    masked = Discriminator(DiscConfig(hidden=16, goalless_log_q=-3.0), 4, (0.0, 0.0), (10.0, 10.0), informative=informative)
+    plain = Discriminator(DiscConfig(hidden=16), 4, (0.0, 0.0), (10.0, 10.0),
                           informative=informative)
     st = masked.init(jax.random.PRNGKey(0))
     views = jax.random.uniform(jax.random.PRNGKey(1), (64, 2), minval=0.0, maxval=10.0)
@@ -121,7 +121,7 @@ def test_goalless_views_get_zero_reward_and_no_discriminator_gradient():
     keep = np.asarray(informative(views))
     assert 0 < keep.sum() < 64
     r_m, r_p = np.asarray(masked.reward(st.params, views, skill)), np.asarray(plain.reward(st.params, views, skill))
-    np.testing.assert_allclose(r_m[~keep], 0.0)
+    np.testing.assert_allclose(r_m[~keep], -3.0 + np.log(4), rtol=1e-6)
     np.testing.assert_allclose(r_m[keep], r_p[keep], rtol=1e-6)
     # the loss is the mean over the informative views only; the others do not move q_φ
     loss_m, _ = masked.loss(st.params, views, skill)
