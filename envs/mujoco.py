@@ -170,12 +170,16 @@ class BraxGoalEnv(GoalEnv):
         return box_pixel_of(view, self.view_low, self.view_high)
 
 
-# The CPU preset: Table 2's hidden 256, lr 1e-4, T = 50, buffer 10k, with trajectory goals; few
-# envs and updates so that `python -m gpim_jax train --env halfcheetah` ends in ~20-25 min on this
-# 2-core CPU. Measured (halfcheetah, generalized backend, another job sharing the CPU, load ≈ 3):
-# 604 env steps/s (both policies) after a ~75 s first compile, so 640k env steps (400 train steps)
-# ≈ 18 min of training plus ~3 min of compiles and start-up. z_dim is Table 2's generative-factor
-# dimension (used by encoder kind "vae" only; the image default is the spatial soft-argmax encoder).
+# The CPU preset: Table 2's hidden 256 and T = 50, buffer 10k, with trajectory goals; few envs and
+# updates so that `python -m gpim_jax train --env halfcheetah` ends in ~20-25 min on this 2-core
+# CPU. Measured (halfcheetah, generalized backend, another job sharing the CPU, load ≈ 3): 604 env
+# steps/s (both policies) after a ~75 s first compile, so 640k env steps (400 train steps) ≈ 18 min
+# of training plus ~3 min of compiles and start-up. z_dim is Table 2's generative-factor dimension
+# (used by encoder kind "vae" only; the image default is the spatial soft-argmax encoder).
+# Learning rates and temperature: with Table 2's lr 1e-4 and a fixed α = 0.2, q_φ stayed at chance
+# (accuracy 0.11 for K = 10) for 3M env steps on the GPU preset: the entropy bonus (policy entropy
+# rose to 3.7) drowned rewards of ~0.001. A learned α (target entropy −|A|), SAC lr 3e-4 and q_φ lr
+# 1e-3 lift q_φ off chance within 32k env steps on this CPU (0.16-0.17 at 160k; runs/hc_tune).
 _MUJOCO_PRESET = {
     "goal_mode": "trajectory",
     "num_skills": 10,
@@ -187,24 +191,26 @@ _MUJOCO_PRESET = {
     "eval_every": 50,
     "checkpoint_every": 100,
     "num_eval_goals": 16,
-    "sac": {"hidden": 256, "lr": 1e-4, "batch_size": 256},
-    "disc": {"hidden": 256, "lr": 1e-4},
+    "sac": {"hidden": 256, "lr": 3e-4, "batch_size": 256, "learn_alpha": True},
+    "disc": {"hidden": 256, "lr": 1e-3},
 }
 
 
 # The GPU preset (applied on top of the CPU one when JAX sees an accelerator; backend mjx for the
-# halfcheetah): paper-scale batches, hundreds of envs per policy and millions of env steps.
+# halfcheetah). An MJX step costs ~20 ms of latency whatever the batch up to ~1k envs, so the
+# preset steps 1024 envs per policy and does 1024 updates of each learner per train step
+# (UTD 0.02 per policy: 51k updates in 5.12M env steps).
 _MUJOCO_GPU_PRESET = {
-    "num_envs": 512,
-    "updates_per_step": 256,
+    "num_envs": 1024,
+    "updates_per_step": 1024,
     "buffer_size": 1_000_000,
-    "total_env_steps": 10_240_000,  # 200 train steps of 512 envs × 50 steps × 2 policies
-    "steps_per_call": 10,
-    "eval_every": 20,
-    "checkpoint_every": 100,
+    "total_env_steps": 5_120_000,  # 50 train steps of 1024 envs × 50 steps × 2 policies
+    "steps_per_call": 5,
+    "eval_every": 10,
+    "checkpoint_every": 25,
     "num_eval_goals": 50,
-    "sac": {"hidden": 256, "lr": 1e-4, "batch_size": 512},
-    "disc": {"hidden": 256, "lr": 1e-4},
+    "sac": {"hidden": 256, "lr": 3e-4, "batch_size": 512, "learn_alpha": True},
+    "disc": {"hidden": 256, "lr": 1e-3},
 }
 
 
