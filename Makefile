@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 ENV    ?= nav2d
 ARGS   ?=
 
-.PHONY: install train test evaluate clean-venv
+.PHONY: install train test evaluate bench clean-venv
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,11 @@ test: install
 ## evaluate RUN_DIR on GOALS (.npy of goal states)
 evaluate: install
 	$(PY) -m gpim_jax evaluate --run-dir $(RUN_DIR) --goals $(GOALS)
+
+## throughput benchmark (benchmarks/gpu.py, one process): GPIM vs brax SAC vs raw stepping; the small version
+## on a CPU-only jax. No install step (the venv of `make install` has CPU jax): on a GPU, PY=<a python with CUDA jax>
+bench:
+	$(PY) -m benchmarks.gpu $(ARGS)
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,0 +1,1 @@
+"""Throughput benchmarks (issue 5): `python -m benchmarks.gpu`."""

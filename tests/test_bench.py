@@ -1,0 +1,175 @@
+"""benchmarks/: the brax-training shim, the settings arithmetic, and one in-process small run.
+
+The run uses cheap stand-ins so that the test stays under a minute on 2 cores: brax's ``fast``
+env (its unit-test env, no physics) for raw stepping and brax SAC, and ``nav2d`` for GPIM. The
+halfcheetah version (``python -m benchmarks.gpu`` on CPU) compiles brax physics ~8 times, minutes
+on this CPU, so it is run by hand (benchmarks/RESULTS.md), not here; its settings arithmetic is
+tested below without compiling anything.
+"""
+
+import functools
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from benchmarks import brax_sac_compat
+from envs import make_env
+from benchmarks.brax_sac_compat import brax_training_compat, device_put_replicated, replicate_tree
+from benchmarks.gpu import (
+    Settings, compute_ratios, format_table, gpim_config, measure_raw, parse_args, plan_rows, run_benchmark, sac_plan,
+)
+
+
+def _tree():
+    return {"w": jnp.arange(6.0).reshape(2, 3), "b": (jnp.int32(7), np.float32(2.5)), "u": jnp.uint32(5)}
+
+
+def test_replicate_tree_stacks_copies():
+    tree = _tree()
+    out = replicate_tree(tree, 3)
+    for leaf, rep in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(out)):
+        leaf = np.asarray(leaf)
+        assert rep.shape == (3,) + leaf.shape and rep.dtype == leaf.dtype
+        for i in range(3):
+            np.testing.assert_array_equal(np.asarray(rep[i]), leaf)
+
+
+def test_device_put_replicated_matches_brax_use():
+    tree = _tree()
+    devices = jax.local_devices()
+    out = device_put_replicated(tree, devices)
+    assert jax.tree_util.tree_structure(out) == jax.tree_util.tree_structure(tree)
+    for leaf, rep in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(out)):
+        assert rep.shape == (len(devices),) + np.shape(leaf)
+        assert {s.device for s in rep.addressable_shards} == set(devices)
+        # brax's sac._unpmap reads the state back like this
+        np.testing.assert_array_equal(np.asarray(rep.addressable_shards[0].data.squeeze(0)), np.asarray(leaf))
+    # and a jax.pmap over the devices takes it as a pmapped argument
+    total = jax.pmap(lambda t: t["w"].sum() + t["b"][0])(out)
+    np.testing.assert_allclose(np.asarray(total), [15.0 + 7] * len(devices))
+    with pytest.raises(ValueError):
+        device_put_replicated(tree, [])
+
+
+def test_compat_installs_only_where_missing_and_removes():
+    had = hasattr(jax, "device_put_replicated")
+    with brax_training_compat() as installed:
+        assert jax.device_put_replicated is not None
+        assert installed == ([] if had else ["jax.device_put_replicated"])
+        assert brax_sac_compat.missing() == []
+    assert hasattr(jax, "device_put_replicated") == had
+
+
+def test_utd_arithmetic_of_the_gpu_settings():
+    s = Settings()
+    for n in (128, 1024, 2048):
+        plan = sac_plan(s, n)
+        # brax 0.14.2: one training step = num_envs env steps, then grad_updates_per_step SGD steps
+        assert plan["grad_updates_per_step"] == n // 2 and plan["utd"] == 0.5
+        assert plan["num_timesteps"] == plan["prefill_env_steps"] + 3 * plan["training_steps_per_epoch"] * n
+        cfg = gpim_config(s, n, "image", n * 50 // 2)
+        assert cfg.num_envs == n and cfg.sac.batch_size == 512 and cfg.updates_per_step / (n * 50) == 0.5
+    assert sac_plan(s, 128)["grad_updates_per_step"] == 64  # the reference: 64 per 128 env steps
+    with pytest.raises(ValueError, match="whole number"):
+        sac_plan(Settings(utd=0.3), 128)
+
+
+def test_cli_defaults():
+    s = parse_args([])  # CPU JAX: the small version
+    assert s.small and s.envs == (4,) and s.fast_compile
+    full = parse_args(["--full", "--envs", "128,2048", "--utd", "0.25", "--no-fast-compile"])
+    assert not full.small and full.envs == (128, 2048) and full.utd == 0.25 and full.batch_size == 512
+    assert full.fast_compile is False
+
+
+TINY = dict(
+    envs=(2,), brax_env="fast", gpim_env="nav2d", raw_backends=("mjx", "generalized"), raw_steps=5,
+    raw_repeats=1, batch_size=8, hidden=8, layers=1, buffer_size=1000, sac_epochs=2, sac_epoch_env_steps=8,
+    sac_min_replay=8, sac_eval_envs=1, gpim_calls=2, gpim_max_call_s=60.0, p3_updates=2,
+    time_budget_s=600.0, fast_compile=True, small=True,
+)
+
+
+def test_small_benchmark_in_process(tmp_path):
+    out = tmp_path / "bench.json"
+    s = Settings(**TINY, out=str(out))
+    had_shim_name = hasattr(jax, "device_put_replicated")
+    res = run_benchmark(s, log=lambda *_: None)
+    assert res["shims_needed"] == brax_sac_compat.missing()
+    assert hasattr(jax, "device_put_replicated") == had_shim_name  # the shim left with the SAC run
+    assert not jax.config.values.get("jax_disable_most_optimizations")  # restored after the run
+    rows = res["rows"]
+    n = 2
+    expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_image/{n}",
+                f"gpim_low_utd/{n}"}
+    assert set(rows) == expected
+    for key, r in rows.items():
+        assert r["ok"], (key, r.get("error"), r.get("traceback_tail"))
+        assert math.isfinite(r["env_steps_per_s"]) and r["env_steps_per_s"] > 0, key
+        assert r["wall_s"] > 0
+    for b in ("mjx", "generalized"):
+        r = rows[f"raw/{b}/{n}"]
+        assert r["backend"] == b and r["compile_s"] > 0 and r["obs_finite"]
+        assert r["env_steps_per_s"] == pytest.approx(n * 5 / np.mean(r["call_s"]))
+
+    sac = rows[f"brax_sac/{n}"]
+    plan = sac["plan"]
+    assert plan["grad_updates_per_step"] == 1 and sac["utd"] == 0.5
+    assert sac["steady_env_steps"] == (s.sac_epochs - 1) * plan["training_steps_per_epoch"] * n
+    assert sac["steady_time_s"] > 0 and sac["time_to_first_eval_after_training_s"] > sac["time_to_initial_eval_s"] > 0
+    assert [p["env_steps"] for p in sac["progress"]] == [
+        0, plan["prefill_env_steps"] + plan["training_steps_per_epoch"] * n, plan["num_timesteps"]]
+
+    T = 20  # nav2d's episode length
+    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_low_utd/{n}"):
+        g = rows[key]
+        assert g["T"] == T and g["calls"] == 2 and g["metrics_finite"]
+        assert g["env_steps_counted"] == 2 * n * T * g["calls"] == g["env_steps_expected"]
+        assert g["compile_total_s"] > 0 and len(g["call_s"]) == 2
+        assert g["env_steps_per_s"] == pytest.approx(2 * n * T / g["call_s"][1])
+        assert g["compiled_memory"] is None or g["compiled_memory"]["total_bytes"] > 0
+    # each GPIM policy at brax SAC's UTD, by construction
+    assert rows[f"gpim_state/{n}"]["utd"] == rows[f"gpim_image/{n}"]["utd"] == sac["utd"] == s.utd
+    assert rows[f"gpim_state/{n}"]["updates_per_step"] == s.utd * n * T
+    assert rows[f"gpim_image/{n}"]["goal_shape"] == list(make_env("nav2d").goal_spec("image").shape)
+    assert rows[f"gpim_state/{n}"]["goal_shape"] == list(make_env("nav2d").goal_spec("state").shape)
+    assert rows[f"gpim_low_utd/{n}"]["updates_per_step"] == 2
+
+    data = json.loads(out.read_text())
+    rat = data["ratios"]
+    per = rat["per_n"][str(n)]
+    assert per["P1"] == pytest.approx(rows[f"gpim_state/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
+    assert per["P2"] == pytest.approx(rows[f"gpim_image/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
+    assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] == (per["P2"] >= 0.5)
+    raw = rows[f"raw/{res['settings']['gpim_backend']}/{n}"]
+    assert rat["P3"] == pytest.approx(rows[f"gpim_low_utd/{n}"]["env_steps_per_s"] / raw["env_steps_per_s"])
+    assert rat["P3_pass"] == (rat["P3"] >= 0.5) and rat["P3_utd"] == 2 / (n * T)
+    assert rat["P4"] == pytest.approx(max(rows[k]["compile_total_s"] for k in rows if k.startswith("gpim")))
+    assert rat["P4_pass"] == (rat["P4"] <= 30)
+    assert data["device"]["platform"] == "cpu" and data["settings"]["envs"] == [n] and data["date_utc"]
+    table = format_table(data)
+    assert "P1 GPIM state / Brax SAC" in table and "| 2 | brax_sac |" in table
+
+
+def test_a_failing_part_is_recorded_and_the_rest_runs(tmp_path):
+    s = Settings(**TINY, out=str(tmp_path / "b.json"))
+
+    def broken():
+        raise RuntimeError("brax SAC broke")
+
+    plan = [("brax_sac/2", broken), ("raw/generalized/2", functools.partial(measure_raw, s, 2, "generalized"))]
+    res = run_benchmark(s, log=lambda *_: None, plan=plan)
+    bad, good = res["rows"]["brax_sac/2"], res["rows"]["raw/generalized/2"]
+    assert not bad["ok"] and bad["error"] == "RuntimeError: brax SAC broke" and "broken" in bad["traceback_tail"]
+    assert good["ok"] and good["env_steps_per_s"] > 0
+    assert res["ratios"]["per_n"]["2"]["P1"] is None and res["ratios"]["per_n"]["2"]["P1_pass"] is None
+    assert json.loads((tmp_path / "b.json").read_text())["rows"]["brax_sac/2"]["error"] == bad["error"]
+    assert "FAILED" in format_table(res)
+    skipped = run_benchmark(Settings(**{**TINY, "time_budget_s": -1.0}, out=""), log=lambda *_: None)
+    assert set(skipped["rows"]) == {k for k, _ in plan_rows(Settings(**TINY), "generalized")}
+    assert all(r.get("skipped") for r in skipped["rows"].values())
+    assert compute_ratios(skipped)["P4"] is None and "skipped" in format_table(skipped)
