@@ -2,6 +2,14 @@
 
 ``add`` scatters a batch of items at ``(insert_pos + i) % capacity``: O(batch) work and, with the
 buffer state donated to the jitted step, an in-place update — never a copy of the whole buffer.
+
+Shards. A buffer of ``num_shards`` S > 1 is S contiguous blocks of ``capacity / S`` slots (the data
+leaves keep their ``[capacity, ...]`` shape; block s is rows ``s·C … (s+1)·C − 1``, C = capacity / S).
+``add`` splits its batch into S contiguous groups and writes group s into block s at the blocks'
+common position; ``sample`` draws ``batch / S`` items uniformly within each block and concatenates
+them block by block (stratified: uniform over the buffer, as all blocks fill equally). Both are
+vmaps over the block axis, so with the data sharded along it (``gpim_jax.parallel``) every device
+reads and writes only its own blocks. S = 1 is the plain ring buffer (same slots, same RNG stream).
 """
 
 from __future__ import annotations
@@ -16,38 +24,75 @@ from flax import struct
 @struct.dataclass
 class ReplayBuffer:
     data: Any  # pytree, each leaf [capacity, ...]
-    insert_pos: jax.Array  # int32, next slot to write
-    size: jax.Array  # int32, number of valid items (<= capacity)
+    insert_pos: jax.Array  # int32, next slot to write (within each block)
+    size: jax.Array  # int32, number of valid items in the whole buffer (<= capacity)
+    num_shards: int = struct.field(pytree_node=False, default=1)  # S blocks, static
 
     @property
     def capacity(self) -> int:
         return jax.tree_util.tree_leaves(self.data)[0].shape[0]
 
+    @property
+    def block_size(self) -> int:
+        return self.capacity // self.num_shards
 
-def buffer_init(example_item: Any, capacity: int) -> ReplayBuffer:
+
+def buffer_init(example_item: Any, capacity: int, num_shards: int = 1) -> ReplayBuffer:
     """An empty buffer whose items look like ``example_item`` (no leading axis)."""
+    if num_shards < 1 or capacity % num_shards:
+        raise ValueError(f"capacity {capacity} is not divisible into {num_shards} shards")
     data = jax.tree_util.tree_map(
         lambda x: jnp.zeros((capacity,) + jnp.shape(x), jnp.asarray(x).dtype), example_item
     )
-    return ReplayBuffer(data=data, insert_pos=jnp.zeros((), jnp.int32), size=jnp.zeros((), jnp.int32))
+    return ReplayBuffer(
+        data=data, insert_pos=jnp.zeros((), jnp.int32), size=jnp.zeros((), jnp.int32), num_shards=num_shards
+    )
+
+
+def _blocks(x: jax.Array, s: int) -> jax.Array:
+    """``[s·n, ...] -> [s, n, ...]``."""
+    return x.reshape((s, x.shape[0] // s) + x.shape[1:])
 
 
 def buffer_add(buffer: ReplayBuffer, items: Any) -> ReplayBuffer:
-    """Insert a batch (leading axis n <= capacity); the oldest items are overwritten first."""
-    capacity = buffer.capacity
+    """Insert a batch (leading axis n <= capacity); the oldest items are overwritten first.
+    With S shards, items ``g·n/S … (g+1)·n/S − 1`` go to block g (n must be divisible by S)."""
+    s, block = buffer.num_shards, buffer.block_size
     n = jax.tree_util.tree_leaves(items)[0].shape[0]
-    if n > capacity:
-        raise ValueError(f"cannot add {n} items to a buffer of capacity {capacity}")
-    idx = (buffer.insert_pos + jnp.arange(n, dtype=jnp.int32)) % capacity
-    data = jax.tree_util.tree_map(lambda d, x: d.at[idx].set(x.astype(d.dtype)), buffer.data, items)
+    if n % s:
+        raise ValueError(f"cannot split {n} items into {s} buffer shards")
+    if n // s > block:
+        raise ValueError(f"cannot add {n} items to a buffer of capacity {buffer.capacity}")
+    idx = (buffer.insert_pos + jnp.arange(n // s, dtype=jnp.int32)) % block
+
+    def put(d, x):
+        if s == 1:  # the unsharded ring, as it always was (bit-identical compiled runs)
+            return d.at[idx].set(x.astype(d.dtype))
+        new = jax.vmap(lambda db, xb: db.at[idx].set(xb.astype(d.dtype)))(_blocks(d, s), _blocks(x, s))
+        return new.reshape(d.shape)
+
     return ReplayBuffer(
-        data=data,
-        insert_pos=(buffer.insert_pos + n) % capacity,
-        size=jnp.minimum(buffer.size + n, capacity),
+        data=jax.tree_util.tree_map(put, buffer.data, items),
+        insert_pos=(buffer.insert_pos + n // s) % block,
+        size=jnp.minimum(buffer.size + n, buffer.capacity),
+        num_shards=s,
     )
 
 
 def buffer_sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Any:
-    """``batch_size`` items drawn uniformly (with replacement) from the valid part."""
-    idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buffer.size, 1))
-    return jax.tree_util.tree_map(lambda d: d[idx], buffer.data)
+    """``batch_size`` items drawn uniformly (with replacement) from the valid part; with S shards,
+    ``batch_size / S`` from each block, block 0's first."""
+    s = buffer.num_shards
+    if batch_size % s:
+        raise ValueError(f"cannot split a batch of {batch_size} over {s} buffer shards")
+    valid = jnp.maximum(buffer.size // s, 1)  # per block (blocks fill equally)
+    if s == 1:  # the unsharded sampler and RNG stream, as they always were
+        idx = jax.random.randint(key, (batch_size,), 0, valid)
+        return jax.tree_util.tree_map(lambda d: d[idx], buffer.data)
+
+    def draw(k, blocks):  # one block of every leaf
+        idx = jax.random.randint(k, (batch_size // s,), 0, valid)
+        return jax.tree_util.tree_map(lambda b: b[idx], blocks)
+
+    out = jax.vmap(draw)(jax.random.split(key, s), jax.tree_util.tree_map(lambda d: _blocks(d, s), buffer.data))
+    return jax.tree_util.tree_map(lambda o: o.reshape((batch_size,) + o.shape[2:]), out)

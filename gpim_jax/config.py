@@ -118,6 +118,15 @@ class GPIMConfig:
     eval_every: int = 20  # train_steps between evaluations
     checkpoint_every: int = 100  # train_steps between checkpoints
     num_eval_goals: int = 50
+    # Data parallelism over the devices (gpim_jax.parallel): "on" shards the envs and the
+    # replay buffers along a 1-D device mesh and replicates the parameters; "auto" = on when JAX
+    # sees more than one device; "off" = one device.
+    data_parallel: Literal["auto", "on", "off"] = "auto"
+    # Logical data shards S: the B envs form S equal groups, each buffer S equal blocks (group s
+    # writes block s, each update samples batch/S items per block). 0 = the number of devices
+    # used (1 when data_parallel is off). A run's numbers depend on S, not on the device count:
+    # the same S on 1 or on S devices computes the same thing (up to float reduction order).
+    data_shards: int = 0
     sac: SACConfig = SACConfig()
     disc: DiscConfig = DiscConfig()
     encoder: EncoderConfig = EncoderConfig()
@@ -147,6 +156,21 @@ class GPIMConfig:
             not (self.holdout_goals and self.goal_mode == "trajectory"),
             "holdout_goals needs goal_mode final",
         )
+        _check(
+            self.data_parallel in ("auto", "on", "off"),
+            f"data_parallel must be auto, on or off, got {self.data_parallel!r}",
+        )
+        _check(self.data_shards >= 0, f"data_shards must be >= 0 (0: one per device), got {self.data_shards}")
+        if self.data_shards:
+            self.check_data_shards(self.data_shards)
+
+    def check_data_shards(self, shards: int, why: str = "") -> None:
+        """One-line ConfigError unless the envs, the SAC batch and the buffers split into
+        ``shards`` equal parts (``why``: where the count came from, for the message)."""
+        name = f"data_shards {shards}{why}"
+        for field, value in (("num_envs", self.num_envs), ("sac.batch_size", self.sac.batch_size),
+                             ("buffer_size", self.buffer_size)):
+            _check(value % shards == 0, f"{field} {value} is not divisible by {name}")
 
     # -- derived --------------------------------------------------------------------------
     def env_steps_per_train_step(self, episode_length: int) -> int:
@@ -166,6 +190,7 @@ class GPIMConfig:
         raw["sac"] = SACConfig(**raw.get("sac", {}))
         raw["disc"] = DiscConfig(**raw.get("disc", {}))
         raw["encoder"] = EncoderConfig(**raw.get("encoder", {}))
+        raw.setdefault("data_shards", 1)  # runs saved before data_shards existed: one-block buffers
         return GPIMConfig(**raw)
 
 

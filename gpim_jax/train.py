@@ -6,6 +6,7 @@ Host code only logs, evaluates and checkpoints between calls; all learning happe
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -16,7 +17,7 @@ import jax
 import numpy as np
 
 from envs import env_from_config
-from gpim_jax import checkpoint
+from gpim_jax import checkpoint, parallel
 from gpim_jax.config import GPIMConfig
 from gpim_jax.evaluate import eval_tasks, make_evaluate, make_evaluate_skills
 from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call
@@ -30,7 +31,15 @@ def build(config: GPIMConfig) -> GPIM:
 
 
 def abstract_state(gpim: GPIM):
-    return jax.eval_shape(lambda k: gpim.init(k), jax.random.PRNGKey(0))
+    """The state's shapes and dtypes (and, with data parallelism on, its shardings: a checkpoint
+    restores straight onto the mesh)."""
+    shapes = jax.eval_shape(lambda k: gpim.init(k), jax.random.PRNGKey(0))
+    if gpim.mesh is None:
+        return shapes
+    return jax.tree_util.tree_map(
+        lambda s, sh: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=sh),
+        shapes, parallel.state_shardings(shapes, gpim.mesh),
+    )
 
 
 def load_run(run_dir: str | Path, step: Optional[int] = None):
@@ -73,7 +82,8 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
         log(f"resumed {run_dir} at train step {int(state.train_steps)} ({int(state.env_steps)} env steps)")
     else:
         state = init_state(config, gpim.env)
-    checkpoint.write_config(run_dir, config)
+    # the resolved shard count is saved: a resume elsewhere keeps the run's buffer layout
+    checkpoint.write_config(run_dir, dataclasses.replace(config, data_shards=gpim.num_shards))
 
     call = make_train_call(config, gpim.env)
     evaluate = make_evaluate(gpim)

@@ -14,7 +14,9 @@ One ``train_step(state) -> (state, metrics)``:
    r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ.
 
 ``make_train_step(config, env)`` returns that function; ``make_train_call`` scans it between the
-host's logging / evaluation / checkpoint points.
+host's logging / evaluation / checkpoint points. With ``config.data_parallel`` on, the same step
+runs SPMD over a device mesh (``gpim_jax.parallel``): envs and buffers sharded, parameters
+replicated.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from envs.base import GoalEnv
+from gpim_jax import parallel
 from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
 from gpim_jax.config import ConfigError, GPIMConfig
 from gpim_jax.discriminator import Discriminator, DiscState
@@ -91,6 +94,9 @@ class GPIM:
         object.__setattr__(self, "render_mode", mode)
         object.__setattr__(self, "goal_spec", self.env.goal_spec(mode))
         cfg = self.config
+        mesh, shards = parallel.resolve(cfg)  # one-line ConfigError if the shards do not fit
+        object.__setattr__(self, "mesh", mesh)  # None: one device
+        object.__setattr__(self, "num_shards", shards)  # S env groups / buffer blocks
         if cfg.holdout_goals:
             self.env.check_goal_set(cfg.holdout_goals)
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
@@ -145,8 +151,8 @@ class GPIM:
             mu=self.mu_sac.init(k_mu, mu_obs),
             theta=self.theta_sac.init(k_theta, theta_obs),
             disc=self.disc.init(k_disc),
-            mu_buffer=buffer_init(self._mu_item(), cap),
-            theta_buffer=buffer_init(self._theta_item(), cap),
+            mu_buffer=buffer_init(self._mu_item(), cap, self.num_shards),
+            theta_buffer=buffer_init(self._theta_item(), cap, self.num_shards),
             key=key,
             train_steps=jnp.zeros((), jnp.int32),
             env_steps=jnp.zeros((), jnp.int32),
@@ -216,26 +222,37 @@ class GPIM:
         return goal_views[src], skill[src]
 
     # -- replay ---------------------------------------------------------------------------
+    def flatten(self, x: jax.Array) -> jax.Array:
+        """``[T, B, ...] -> [T·B, ...]`` with env group s's items contiguous (group-major, then
+        time, then env), the order ``buffer_add`` writes block by block; S = 1: ``flatten_time``."""
+        s = self.num_shards
+        if s == 1:
+            return flatten_time(x)
+        T, B = x.shape[:2]
+        x = jnp.swapaxes(x.reshape((T, s, B // s) + x.shape[2:]), 0, 1)  # [S, T, B/S, ...]
+        return x.reshape((-1,) + x.shape[3:])
+
     def _items(self, traj: Trajectory, skill):
         T, B = traj.done.shape
+        flat = self.flatten
         return {
-            "obs": flatten_time(traj.obs),
-            "skill": jnp.broadcast_to(skill[None], (T, B)).reshape(-1),
-            "action": flatten_time(traj.action),
-            "next_obs": flatten_time(traj.next_obs),
-            "next_view": flatten_time(traj.next_view),
-            "done": flatten_time(traj.done),
+            "obs": flat(traj.obs),
+            "skill": flat(jnp.broadcast_to(skill[None], (T, B))),
+            "action": flat(traj.action),
+            "next_obs": flat(traj.next_obs),
+            "next_view": flat(traj.next_view),
+            "done": flat(traj.done),
         }
 
     def theta_items(self, traj: Trajectory, skill, goal_views):
         items = self._items(traj, skill)
         T, B = traj.done.shape
         if self.trajectory_goals:
-            items["goal_view"] = flatten_time(goal_views)
+            items["goal_view"] = self.flatten(goal_views)
             nxt = jnp.concatenate([goal_views[1:], goal_views[-1:]], axis=0)  # g_{t+1}, last repeated
-            items["next_goal_view"] = flatten_time(nxt)
+            items["next_goal_view"] = self.flatten(nxt)
         else:
-            items["goal_view"] = flatten_time(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
+            items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
         return items
 
     def mu_batch(self, disc_params, b) -> Transition:
@@ -269,15 +286,19 @@ class GPIM:
         key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
         k_hold = jax.random.fold_in(k_theta, 1)
 
+        def envs(x, axis=0):  # the env axis split over the mesh (no-op on one device)
+            return parallel.constrain_envs(x, self.mesh, axis)
+
         # 2. ω ~ p(ω)
-        skill = jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills)
+        skill = envs(jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills))
         # Step I: π_μ from s_0 ~ p_0
-        mu_traj = self.rollout_mu(state.mu.params, skill, k_mu)
+        mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu), 1)
         # Render goals from the states π_μ reached
         goal_views = self.goal_views_from(mu_traj)
         theta_views, theta_skill = self.hold_out(goal_views, skill, k_hold)
+        theta_views, theta_skill = envs(theta_views, theta_views.ndim - 2), envs(theta_skill)  # [(T,) B, d]
         # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
-        theta_traj = self.rollout_theta(state.theta.params, theta_views, k_theta)
+        theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
 
         mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
         theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, theta_skill, theta_views))
@@ -317,9 +338,14 @@ class GPIM:
 
 
 def init_state(config: GPIMConfig, env: GoalEnv, key: jax.Array | None = None) -> GPIMState:
-    """A fresh train state; jitted, so that no two leaves share a buffer (the step donates them)."""
+    """A fresh train state; jitted, so that no two leaves share a buffer (the step donates them).
+    With data parallelism on it is created sharded on the mesh (``parallel.state_shardings``)."""
     key = jax.random.PRNGKey(config.seed) if key is None else key
-    return jax.jit(GPIM(config, env).init)(key)
+    gpim = GPIM(config, env)
+    if gpim.mesh is None:
+        return jax.jit(gpim.init)(key)
+    shardings = parallel.state_shardings(jax.eval_shape(gpim.init, key), gpim.mesh)
+    return jax.jit(gpim.init, out_shardings=shardings)(key)
 
 
 def make_train_step(config: GPIMConfig, env: GoalEnv):
@@ -329,12 +355,19 @@ def make_train_step(config: GPIMConfig, env: GoalEnv):
 
 def make_train_call(config: GPIMConfig, env: GoalEnv, num_steps: int | None = None):
     """A jitted, state-donating call that scans ``num_steps`` train steps (default
-    ``config.steps_per_call``) and returns the state and the metrics averaged over them."""
+    ``config.steps_per_call``) and returns the state and the metrics averaged over them.
+    With data parallelism on, the state goes in and comes out with ``parallel.state_shardings``
+    (as ``init_state`` makes it; ``parallel.shard_state`` places any other) and the metrics
+    replicated: one compiled SPMD program for all calls."""
     n = config.steps_per_call if num_steps is None else num_steps
-    train_step = make_train_step(config, env)
+    gpim = GPIM(config, env)
 
     def call(state: GPIMState):
-        state, metrics = jax.lax.scan(lambda s, _: train_step(s), state, None, length=n)
+        state, metrics = jax.lax.scan(lambda s, _: gpim.train_step(s), state, None, length=n)
         return state, jax.tree_util.tree_map(lambda m: m.mean(0), metrics)
 
-    return jax.jit(call, donate_argnums=0)
+    if gpim.mesh is None:
+        return jax.jit(call, donate_argnums=0)
+    shardings = parallel.state_shardings(jax.eval_shape(gpim.init, jax.random.PRNGKey(0)), gpim.mesh)
+    return jax.jit(call, in_shardings=(shardings,), out_shardings=(shardings, parallel.replicated(gpim.mesh)),
+                   donate_argnums=0)
