@@ -196,8 +196,9 @@ PRESET = {
     "eval_every": 20,
     "checkpoint_every": 50,
     "num_eval_goals": 16,
-    "sac": {"hidden": 256, "lr": 1e-4, "batch_size": 256},
-    "disc": {"hidden": 256, "lr": 1e-4},
+    # learned α, SAC lr 3e-4, q_φ lr 1e-3: as for the MuJoCo presets (envs/mujoco.py says why)
+    "sac": {"hidden": 256, "lr": 3e-4, "batch_size": 256, "learn_alpha": True},
+    "disc": {"hidden": 256, "lr": 1e-3},
     "encoder": {"z_dim": 3},
 }
 
