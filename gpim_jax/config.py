@@ -118,6 +118,11 @@ class GPIMConfig:
     eval_every: int = 20  # train_steps between evaluations
     checkpoint_every: int = 100  # train_steps between checkpoints
     num_eval_goals: int = 50
+    # Overlap Step I and Step II: π_θ follows the goals π_μ rendered in the *previous* train step,
+    # rolled in the same batched env step as this step's π_μ, so the env runs T sequential steps
+    # per train step instead of 2T (MJX steps cost ~20 ms of latency each on a GPU, whatever the
+    # batch up to ~1k envs). The goals are one train step old; everything else is unchanged.
+    overlap_rollouts: bool = False
     # Data parallelism over the devices (gpim_jax.parallel): "on" shards the envs and the
     # replay buffers along a 1-D device mesh and replicates the parameters; "auto" = on when JAX
     # sees more than one device; "off" = one device.

@@ -48,6 +48,10 @@ class GPIMState:
     key: jax.Array
     train_steps: jax.Array  # int32
     env_steps: jax.Array  # int32, both policies' steps
+    # ``config.overlap_rollouts`` only (None otherwise): the goal views π_μ rendered in the
+    # previous train step (held-out ones already swapped) and their skills, which π_θ follows now
+    pending_goal_views: Any = None
+    pending_skill: Any = None
 
 
 def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
@@ -143,11 +147,12 @@ class GPIM:
     # -- init -----------------------------------------------------------------------------
     def init(self, key: jax.Array) -> GPIMState:
         k_mu, k_theta, k_disc, key = jax.random.split(key, 4)
+        k_pending = jax.random.fold_in(k_disc, 1)
         o = self.env.observation_size
         mu_obs = self.skill_obs(jnp.zeros((1, o)), jnp.zeros((1,), jnp.int32))
         theta_obs = Obs(state=jnp.zeros((1, o)), goal=jnp.zeros((1,) + tuple(self.goal_spec.shape)))
         cap = self.config.buffer_capacity(self.T)
-        return GPIMState(
+        state = GPIMState(
             mu=self.mu_sac.init(k_mu, mu_obs),
             theta=self.theta_sac.init(k_theta, theta_obs),
             disc=self.disc.init(k_disc),
@@ -157,6 +162,13 @@ class GPIM:
             train_steps=jnp.zeros((), jnp.int32),
             env_steps=jnp.zeros((), jnp.int32),
         )
+        if self.config.overlap_rollouts:  # the first π_θ episodes follow the initial π_μ's goals
+            k_skill, k_roll, k_hold = jax.random.split(k_pending, 3)
+            skill = jax.random.randint(k_skill, (self.config.num_envs,), 0, self.config.num_skills)
+            views = self.goal_views_from(self.rollout_mu(state.mu.params, skill, k_roll))
+            views, skill = self.hold_out(views, skill, k_hold)
+            state = state.replace(pending_goal_views=views, pending_skill=skill)
+        return state
 
     # -- Step I and Step II rollouts ------------------------------------------------------
     def rollout_mu(self, params, skill, key, deterministic=False) -> Trajectory:
@@ -199,6 +211,32 @@ class GPIM:
 
         _, traj = rollout(self.env, s0, policy, k_roll, self.T)
         return traj
+
+    def rollout_both(self, mu_params, skill, theta_params, goal_views, key):
+        """Step I and Step II in one scan (``config.overlap_rollouts``): π_μ(a|s, ω) on B envs
+        from s_0 ~ p_0 and π_θ(a|s̃, g) on B more, following goals rendered *earlier*
+        (``goal_views``), step t of both in one batched env step. Returns ``(mu_traj,
+        theta_traj)``. The env then runs T steps per train step instead of 2T."""
+        k_mu, k_theta, k_roll = jax.random.split(key, 3)
+        B = skill.shape[0]
+        s_mu = reset_batch(self.env, k_mu, B)
+        final_views = goal_views[-1] if self.trajectory_goals else goal_views
+        s_theta = jax.vmap(self.env.reset_for_goal)(jax.random.split(k_theta, B), final_views)
+        s0 = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), s_mu, s_theta)
+        onehot = jax.nn.one_hot(skill, self.config.num_skills)
+        sac = self.theta_sac
+        if not self.trajectory_goals:
+            goal_feat = sac.encode_goal(theta_params["encoder"], self.render(goal_views))  # once per episode
+
+        def policy(obs, t, k):
+            k_a, k_b = jax.random.split(k)
+            a_mu = self.mu_sac.act_from_features(mu_params, SAC.join(obs[:B], onehot), k_a)
+            g = sac.encode_goal(theta_params["encoder"], self.render(goal_views[t])) if self.trajectory_goals else goal_feat
+            a_theta = sac.act_from_features(theta_params, SAC.join(obs[B:], g), k_b)
+            return jnp.concatenate([a_mu, a_theta])
+
+        _, traj = rollout(self.env, s0, policy, k_roll, self.T)
+        return (jax.tree_util.tree_map(lambda x: x[:, :B], traj), jax.tree_util.tree_map(lambda x: x[:, B:], traj))
 
     def goal_distance(self, theta_traj: Trajectory, goal_views) -> jax.Array:
         """Normalised distance of π_θ to its goals, per env: final state (final mode) or
@@ -291,14 +329,22 @@ class GPIM:
 
         # 2. ω ~ p(ω)
         skill = envs(jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills))
-        # Step I: π_μ from s_0 ~ p_0
-        mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu), 1)
-        # Render goals from the states π_μ reached
-        goal_views = self.goal_views_from(mu_traj)
-        theta_views, theta_skill = self.hold_out(goal_views, skill, k_hold)
-        theta_views, theta_skill = envs(theta_views, theta_views.ndim - 2), envs(theta_skill)  # [(T,) B, d]
-        # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
-        theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
+        if cfg.overlap_rollouts:
+            # Step II of the previous iteration's goals runs beside this iteration's Step I
+            theta_views, theta_skill = state.pending_goal_views, state.pending_skill
+            mu_traj, theta_traj = self.rollout_both(state.mu.params, skill, state.theta.params, theta_views, k_mu)
+            mu_traj, theta_traj = envs(mu_traj, 1), envs(theta_traj, 1)
+            pending = self.hold_out(self.goal_views_from(mu_traj), skill, k_hold)  # for the next iteration
+        else:
+            # Step I: π_μ from s_0 ~ p_0
+            mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu), 1)
+            # Render goals from the states π_μ reached
+            goal_views = self.goal_views_from(mu_traj)
+            theta_views, theta_skill = self.hold_out(goal_views, skill, k_hold)
+            theta_views, theta_skill = envs(theta_views, theta_views.ndim - 2), envs(theta_skill)  # [(T,) B, d]
+            # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
+            theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
+            pending = (None, None)
 
         mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
         theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, theta_skill, theta_views))
@@ -333,6 +379,8 @@ class GPIM:
             key=key,
             train_steps=state.train_steps + 1,
             env_steps=state.env_steps + cfg.env_steps_per_train_step(self.T),
+            pending_goal_views=pending[0],
+            pending_skill=pending[1],
         )
         return new_state, metrics
 

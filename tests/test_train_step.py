@@ -85,3 +85,27 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     assert gpu.num_envs >= 256 > cpu.num_envs and gpu.total_env_steps > cpu.total_env_steps
     assert preset("nav2d", accelerator=True) == preset("nav2d", accelerator=False)  # no GPU preset there
     assert preset("halfcheetah") == cpu  # this test runs on CPU
+
+
+def test_overlapped_rollouts_follow_the_previous_steps_goals():
+    """``overlap_rollouts``: π_θ follows the goals π_μ rendered one train step earlier, and both
+    roll in one scan (the env steps count is unchanged)."""
+    cfg = tiny_config(overlap_rollouts=True, updates_per_step=1)
+    env = make_env("nav2d")
+    B, T = cfg.num_envs, env.episode_length
+    step = jax.jit(make_train_step(cfg, env))
+    s0 = init_state(cfg, env)
+    assert s0.pending_goal_views.shape == (B, env.view_size) and s0.pending_skill.shape == (B,)
+    s1, m1 = step(s0)
+    s2, _ = step(s1)
+    for prev, cur in ((s0, s1), (s1, s2)):
+        n = int(cur.theta_buffer.insert_pos)  # this step's T·B items end here (time-major)
+        goals = np.asarray(cur.theta_buffer.data["goal_view"][n - T * B:n]).reshape(T, B, -1)
+        skills = np.asarray(cur.theta_buffer.data["skill"][n - T * B:n]).reshape(T, B)
+        np.testing.assert_array_equal(goals, np.broadcast_to(np.asarray(prev.pending_goal_views), goals.shape))
+        np.testing.assert_array_equal(skills, np.broadcast_to(np.asarray(prev.pending_skill), skills.shape))
+        # ... and the new pending goals are where this step's π_μ episodes ended (nav2d: all valid)
+        mu_last = np.asarray(cur.mu_buffer.data["next_view"][n - B:n])
+        np.testing.assert_array_equal(np.asarray(cur.pending_goal_views), mu_last)
+    assert int(s2.env_steps) == 2 * 2 * B * T
+    assert np.isfinite(float(m1["delta_r"]))
