@@ -198,7 +198,9 @@ PRESET = {
     "num_eval_goals": 16,
     # learned α, SAC lr 3e-4, q_φ lr 1e-3: as for the MuJoCo presets (envs/mujoco.py says why)
     "sac": {"hidden": 256, "lr": 3e-4, "batch_size": 256, "learn_alpha": True},
-    "disc": {"hidden": 256, "lr": 1e-3},
+    # log q floored at −5: once q_φ is sure of π_μ's skills (accuracy 1.00 by 580k env steps),
+    # unfloored log q of π_θ's misses drove π_θ's critic loss from 2 to 1.3e3 (runs/fetch_s4)
+    "disc": {"hidden": 256, "lr": 1e-3, "log_q_floor": -5.0},
     "encoder": {"z_dim": 3},
 }
 
