@@ -122,6 +122,8 @@ class GPIMConfig:
     # rolled in the same batched env step as this step's π_μ, so the env runs T sequential steps
     # per train step instead of 2T (MJX steps cost ~20 ms of latency each on a GPU, whatever the
     # batch up to ~1k envs). The goals are one train step old; everything else is unchanged.
+    # Measured on nav2d (README, Benchmarks): the lag makes π_θ learn far worse (goal-file
+    # distance 0.158 against 0.056), so it is off by default.
     overlap_rollouts: bool = False
     # Data parallelism over the devices (gpim_jax.parallel): "on" shards the envs and the
     # replay buffers along a 1-D device mesh and replicates the parameters; "auto" = on when JAX
