@@ -179,7 +179,10 @@ class BraxGoalEnv(GoalEnv):
 # Learning rates and temperature: with Table 2's lr 1e-4 and a fixed α = 0.2, q_φ stayed at chance
 # (accuracy 0.11 for K = 10) for 3M env steps on the GPU preset: the entropy bonus (policy entropy
 # rose to 3.7) drowned rewards of ~0.001. A learned α (target entropy −|A|), SAC lr 3e-4 and q_φ lr
-# 1e-3 lift q_φ off chance within 32k env steps on this CPU (0.16-0.17 at 160k; runs/hc_tune).
+# 1e-3 lift q_φ off chance within 32k env steps on this CPU (0.16-0.17 at 160k: `python -m
+# experiments.sweep --out runs/hc_tune/a --base halfcheetah --common '{"goal_render": "state",
+# "total_env_steps": 160000, "updates_per_step": 64}' --variant la '{"sac.learn_alpha": true,
+# "sac.lr": 3e-4, "disc.lr": 1e-3}'`), 0.31 at 640k with the preset (experiments/results/halfcheetah/cpu).
 _MUJOCO_PRESET = {
     "goal_mode": "trajectory",
     "num_skills": 10,

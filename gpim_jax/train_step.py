@@ -171,15 +171,42 @@ class GPIM:
         return state
 
     # -- Step I and Step II rollouts ------------------------------------------------------
-    def rollout_mu(self, params, skill, key, deterministic=False) -> Trajectory:
-        k_reset, k_roll = jax.random.split(key)
-        s0 = reset_batch(self.env, k_reset, skill.shape[0])
+    def mu_policy(self, params, skill, deterministic=False):
+        """π_μ(a|s, ω) for a batch of skills, as ``policy(obs, t, key)`` for :func:`rollout`."""
         onehot = jax.nn.one_hot(skill, self.config.num_skills)
 
         def policy(obs, t, k):
             return self.mu_sac.act_from_features(params, SAC.join(obs, onehot), k, deterministic)
 
-        _, traj = rollout(self.env, s0, policy, k_roll, self.T)
+        return policy
+
+    def theta_policy(self, params, goal_views, deterministic=False):
+        """π_θ(a|s̃, g) for goals rendered from ``goal_views`` (g_t at step t for trajectory
+        goals; one goal, encoded once per episode, otherwise)."""
+        sac = self.theta_sac
+        if self.trajectory_goals:
+
+            def policy(obs, t, k):
+                goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views[t]))
+                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
+
+        else:
+            goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views))
+
+            def policy(obs, t, k):
+                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
+
+        return policy
+
+    def theta_reset(self, key, goal_views):
+        """s̃_0 ~ p_0 for each goal (given the goal's object, for envs that name objects)."""
+        final_views = goal_views[-1] if self.trajectory_goals else goal_views
+        return jax.vmap(self.env.reset_for_goal)(jax.random.split(key, final_views.shape[0]), final_views)
+
+    def rollout_mu(self, params, skill, key, deterministic=False) -> Trajectory:
+        k_reset, k_roll = jax.random.split(key)
+        s0 = reset_batch(self.env, k_reset, skill.shape[0])
+        _, traj = rollout(self.env, s0, self.mu_policy(params, skill, deterministic), k_roll, self.T)
         return traj
 
     def goal_views_from(self, mu_traj: Trajectory) -> jax.Array:
@@ -192,24 +219,9 @@ class GPIM:
         """Roll π_θ from fresh s̃_0 ~ p_0 (or the given initial states ``s0``), conditioned on
         goals rendered from ``goal_views``."""
         k_reset, k_roll = jax.random.split(key)
-        n = goal_views.shape[-2]
-        if s0 is None:  # s̃_0 ~ p_0 (given the goal's object, for envs that name objects)
-            final_views = goal_views[-1] if self.trajectory_goals else goal_views
-            s0 = jax.vmap(self.env.reset_for_goal)(jax.random.split(k_reset, n), final_views)
-        sac = self.theta_sac
-        if self.trajectory_goals:
-
-            def policy(obs, t, k):
-                goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views[t]))
-                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
-
-        else:
-            goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views))  # once per episode
-
-            def policy(obs, t, k):
-                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
-
-        _, traj = rollout(self.env, s0, policy, k_roll, self.T)
+        if s0 is None:
+            s0 = self.theta_reset(k_reset, goal_views)
+        _, traj = rollout(self.env, s0, self.theta_policy(params, goal_views, deterministic), k_roll, self.T)
         return traj
 
     def rollout_both(self, mu_params, skill, theta_params, goal_views, key):
@@ -219,21 +231,13 @@ class GPIM:
         theta_traj)``. The env then runs T steps per train step instead of 2T."""
         k_mu, k_theta, k_roll = jax.random.split(key, 3)
         B = skill.shape[0]
-        s_mu = reset_batch(self.env, k_mu, B)
-        final_views = goal_views[-1] if self.trajectory_goals else goal_views
-        s_theta = jax.vmap(self.env.reset_for_goal)(jax.random.split(k_theta, B), final_views)
+        s_mu, s_theta = reset_batch(self.env, k_mu, B), self.theta_reset(k_theta, goal_views)
         s0 = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), s_mu, s_theta)
-        onehot = jax.nn.one_hot(skill, self.config.num_skills)
-        sac = self.theta_sac
-        if not self.trajectory_goals:
-            goal_feat = sac.encode_goal(theta_params["encoder"], self.render(goal_views))  # once per episode
+        mu_pi, theta_pi = self.mu_policy(mu_params, skill), self.theta_policy(theta_params, goal_views)
 
         def policy(obs, t, k):
             k_a, k_b = jax.random.split(k)
-            a_mu = self.mu_sac.act_from_features(mu_params, SAC.join(obs[:B], onehot), k_a)
-            g = sac.encode_goal(theta_params["encoder"], self.render(goal_views[t])) if self.trajectory_goals else goal_feat
-            a_theta = sac.act_from_features(theta_params, SAC.join(obs[B:], g), k_b)
-            return jnp.concatenate([a_mu, a_theta])
+            return jnp.concatenate([mu_pi(obs[:B], t, k_a), theta_pi(obs[B:], t, k_b)])
 
         _, traj = rollout(self.env, s0, policy, k_roll, self.T)
         return (jax.tree_util.tree_map(lambda x: x[:, :B], traj), jax.tree_util.tree_map(lambda x: x[:, B:], traj))
