@@ -88,7 +88,8 @@ class Settings:
     sac_min_replay: int = 8192
     sac_episode_length: int = 50  # = GPIM's T; it sets brax's eval length and truncation only
     sac_eval_envs: int = 16
-    goal_modes: tuple = ("state", "image", "state_overlap", "image_overlap")  # _overlap: overlap_rollouts on
+    # suffixes (VARIANTS): _sequential lockstep off, _unfused fuse_updates off, _plain both off
+    goal_modes: tuple = ("state", "image", "state_plain", "image_sequential")
     gpim_calls: int = 2  # timed calls of one train step each; the first is the warm-up
     gpim_max_call_s: float = 15.0  # a first call longer than this ends the row (its time is used)
     p3_updates: int = 64  # updates per train step of the low-UTD row (P3)
@@ -313,21 +314,31 @@ def measure_brax_sac(s: Settings, n: int, backend: str) -> dict:
     }
 
 
+VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default, lockstep rollouts)
+    "": {},
+    "_sequential": {"lockstep_rollouts": "off"},  # Step II after Step I: 2T sequential env steps
+    "_unfused": {"fuse_updates": "off"},  # two SAC updates in a row instead of one vmapped pair
+    "_plain": {"lockstep_rollouts": "off", "fuse_updates": "off"},  # neither (the step before both)
+    "_overlap": {"overlap_rollouts": True, "lockstep_rollouts": "off"},  # π_θ on last step's goals
+}
+
+
 def split_mode(mode: str):
-    """A goal mode of ``--goal-modes``: ``state`` / ``image``, with ``_overlap`` for
-    ``overlap_rollouts`` (π_θ beside π_μ in one env scan) -> ``(goal_render, overlap)``."""
-    if mode.endswith("_overlap"):
-        return mode[: -len("_overlap")], True
-    return mode, False
+    """A goal mode of ``--goal-modes``: ``state`` / ``image``, optionally with a suffix of
+    ``VARIANTS`` -> ``(goal_render, suffix)``."""
+    for suffix in VARIANTS:
+        if suffix and mode.endswith(suffix):
+            return mode[: -len(suffix)], suffix
+    return mode, ""
 
 
-def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, overlap: bool = False):
+def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, variant: str = ""):
     from gpim_jax.config import on_accelerator, preset, with_overrides
 
     config = preset(s.gpim_env, accelerator=on_accelerator())
     return with_overrides(config, {
         "num_envs": n, "updates_per_step": updates_per_step, "goal_render": goal_render,
-        "overlap_rollouts": overlap,
+        **VARIANTS[variant],
         "buffer_size": s.buffer_size, "steps_per_call": 1, "seed": s.seed,
         "sac": {"batch_size": s.batch_size, "hidden": s.hidden, "layers": s.layers},
         "disc": {"hidden": s.hidden},
@@ -336,16 +347,18 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, ov
 
 def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Optional[int], backend: str) -> dict:
     """GPIM's train call (one train step per call): compile, then timed calls. ``goal_render``
-    may carry ``_overlap`` (:func:`split_mode`)."""
+    may carry a suffix of ``VARIANTS`` (:func:`split_mode`)."""
+    from gpim_jax.train_step import GPIM
     from gpim_jax.train_step import init_state, make_train_call
 
-    goal_render, overlap = split_mode(goal_render)
+    goal_render, variant = split_mode(goal_render)
 
     env = _gpim_env(s.gpim_env, backend)
     T = env.episode_length
     if updates_per_step is None:  # each policy at brax SAC's UTD
         updates_per_step = _int_exact(s.utd * n * T, f"GPIM updates_per_step = utd·N·T = {s.utd}·{n}·{T}")
-    config = gpim_config(s, n, goal_render, updates_per_step, overlap)
+    config = gpim_config(s, n, goal_render, updates_per_step, variant)
+    gpim = GPIM(config, env)
     state = init_state(config, env)
     jax.block_until_ready(state)
     call = make_train_call(config, env, num_steps=1)
@@ -379,7 +392,8 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
     finite = {k: bool(np.isfinite(np.asarray(v)).all()) for k, v in metrics.items()}
     return {
         "ok": True, "kind": "gpim", "backend": getattr(env, "backend", None), "n": n, "T": T,
-        "goal_render": goal_render, "overlap_rollouts": overlap, "goal_mode": config.goal_mode,
+        "goal_render": goal_render, "variant": variant or "default", "overlap_rollouts": config.overlap_rollouts,
+        "lockstep_rollouts": bool(gpim.lockstep), "fuse_updates": bool(gpim.fuse), "goal_mode": config.goal_mode,
         "goal_shape": list(env.goal_spec(goal_render).shape),
         "updates_per_step": updates_per_step, "utd": updates_per_step / (n * T),
         "env_steps_per_train_step": per_call, "calls": len(times), "env_steps_counted": env_steps,
@@ -418,13 +432,13 @@ def compute_ratios(results: dict) -> dict:
         sac = rows.get(f"brax_sac/{n}")
         entry = {}
         for key, mode in (("P1", "state"), ("P2", "image")):
-            # plain GPIM and, where measured, with overlap_rollouts: the better one is the figure
+            # the figure is GPIM's default config (lockstep rollouts where exact); the variants
+            # are reported beside it (overlap_rollouts learns worse, so it never counts)
             plain = _ratio(rows.get(f"gpim_{mode}/{n}"), sac)
-            over = _ratio(rows.get(f"gpim_{mode}_overlap/{n}"), sac)
-            best = max((v for v in (plain, over) if v is not None), default=None)
-            entry.update({key: best, f"{key}_pass": _verdict(key, best), f"{key}_plain": plain,
-                          f"{key}_overlap": over, f"{key}_from": None if best is None else
-                          ("overlap_rollouts" if best == over else "plain")})
+            entry.update({key: plain, f"{key}_pass": _verdict(key, plain)})
+            for suffix in VARIANTS:
+                if suffix:
+                    entry[f"{key}{suffix}"] = _ratio(rows.get(f"gpim_{mode}{suffix}/{n}"), sac)
         per_n[str(n)] = entry
     n_max = p3_envs(results["settings"])
     p3 = _ratio(rows.get(f"gpim_low_utd/{n_max}"), rows.get(f"raw/{backend}/{n_max}"))

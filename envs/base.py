@@ -140,6 +140,12 @@ class GoalEnv(Env):
         del goal_view
         return self.reset(rng)
 
+    @property
+    def goal_free_reset(self) -> bool:
+        """Whether π_θ's s̃_0 ignores the goal (``reset_for_goal`` is the default), so that it
+        can be drawn before the goal exists (GPIM's lockstep rollouts)."""
+        return type(self).reset_for_goal is GoalEnv.reset_for_goal
+
     def eval_tasks(self, key: jax.Array, n: int, goal_set: Optional[str] = None):
         """``(initial states [n], goal views [n, d])`` for evaluating π_θ. ``goal_set`` restricts
         the goals to a named set where the env defines one."""

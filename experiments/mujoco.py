@@ -78,9 +78,8 @@ def pipeline_states(gpim, state, goals_tm, skill=None, seed: int = 0):
     s = jax.jit(env.reset)(key)
     step = jax.jit(env.step)
     if skill is not None:
-        onehot = jax.nn.one_hot(jnp.asarray([skill]), gpim.config.num_skills)
-        act = jax.jit(lambda o: gpim.mu_sac.act_from_features(
-            state.mu.params, jnp.concatenate([o[None], onehot], -1), key, True)[0])
+        mu_pi = gpim.mu_policy(state.mu.params, jnp.asarray([skill]), deterministic=True)
+        act = jax.jit(lambda o: mu_pi(o[None], 0, key)[0])
     else:
         sac = gpim.theta_sac
 

@@ -125,6 +125,18 @@ class GPIMConfig:
     # Measured on nav2d (README, Benchmarks): the lag makes π_θ learn far worse (goal-file
     # distance 0.158 against 0.056), so it is off by default.
     overlap_rollouts: bool = False
+    # Lockstep Step I and Step II (trajectory goals only): π_θ's step t needs only g_t =
+    # Render(s_{t+1}), which π_μ reaches one env step earlier, so one scan of T + 1 batched env
+    # steps runs π_μ's step t beside π_θ's step t − 1 — the same goals as the sequential rollouts,
+    # with no lag, T + 1 sequential env steps per train step instead of 2T. "auto": on where it is
+    # exact (trajectory goals, an env whose s̃_0 does not depend on the goal, overlap off).
+    lockstep_rollouts: Literal["auto", "on", "off"] = "auto"
+    # One vmapped SAC update for π_μ and π_θ per update step instead of two in a row (their
+    # networks get one shape: the skill one-hot and the goal features are zero-padded to the same
+    # width). Same results as two updates (same batches, rewards and keys); fewer, larger kernels
+    # on a GPU. "auto": on where it applies (continuous actions, a goal encoder without
+    # parameters, i.e. vector goals read as they are); "on" insists.
+    fuse_updates: Literal["auto", "on", "off"] = "auto"
     # Data parallelism over the devices (gpim_jax.parallel): "on" shards the envs and the
     # replay buffers along a 1-D device mesh and replicates the parameters; "auto" = on when JAX
     # sees more than one device; "off" = one device.
@@ -162,6 +174,22 @@ class GPIMConfig:
         _check(
             not (self.holdout_goals and self.goal_mode == "trajectory"),
             "holdout_goals needs goal_mode final",
+        )
+        _check(
+            self.lockstep_rollouts in ("auto", "on", "off"),
+            f"lockstep_rollouts must be auto, on or off, got {self.lockstep_rollouts!r}",
+        )
+        _check(
+            self.lockstep_rollouts != "on" or self.goal_mode == "trajectory",
+            "lockstep_rollouts on needs goal_mode trajectory (a final goal exists only after π_μ's last step)",
+        )
+        _check(
+            not (self.lockstep_rollouts == "on" and self.overlap_rollouts),
+            "lockstep_rollouts on and overlap_rollouts exclude each other",
+        )
+        _check(
+            self.fuse_updates in ("auto", "on", "off"),
+            f"fuse_updates must be auto, on or off, got {self.fuse_updates!r}",
         )
         _check(
             self.data_parallel in ("auto", "on", "off"),

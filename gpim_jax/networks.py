@@ -101,6 +101,23 @@ class IdentityEncoder(nn.Module):
         return goal.reshape(goal.shape[: goal.ndim - 1] + (-1,))
 
 
+class PadEncoder(nn.Module):
+    """``inner``'s features, zero-padded on the last axis to ``width``: gives π_μ (one-hot skill)
+    and π_θ (a vector goal) networks of one shape, so that their SAC updates can run as one
+    vmapped update (``GPIMConfig.fuse_updates``). Zero inputs leave the function unchanged."""
+
+    inner: nn.Module
+    width: int
+
+    @nn.compact
+    def __call__(self, goal):
+        x = self.inner(goal)
+        pad = self.width - x.shape[-1]
+        if pad < 0:
+            raise ValueError(f"PadEncoder: {x.shape[-1]} features exceed width {self.width}")
+        return jnp.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, pad)])
+
+
 class MLPEncoder(nn.Module):
     hidden: Sequence[int]
     features: int

@@ -26,6 +26,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from envs.base import GoalEnv
@@ -33,7 +34,7 @@ from gpim_jax import parallel
 from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
 from gpim_jax.config import ConfigError, GPIMConfig
 from gpim_jax.discriminator import Discriminator, DiscState
-from gpim_jax.networks import IdentityEncoder, MLPEncoder, SpatialSoftmaxEncoder, VAEGoalEncoder
+from gpim_jax.networks import IdentityEncoder, MLPEncoder, PadEncoder, SpatialSoftmaxEncoder, VAEGoalEncoder
 from gpim_jax.rollout import Trajectory, flatten_time, reset_batch, rollout
 from gpim_jax.sac import SAC, DiscreteSAC, Obs, SACState, Transition
 
@@ -104,9 +105,26 @@ class GPIM:
         if cfg.holdout_goals:
             self.env.check_goal_set(cfg.holdout_goals)
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
-        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, IdentityEncoder()))
-        encoder = make_goal_encoder(cfg, self.env, mode)
+        mu_encoder, encoder = IdentityEncoder(), make_goal_encoder(cfg, self.env, mode)
+        fusable = not self.env.discrete_actions and isinstance(encoder, IdentityEncoder)
+        if cfg.fuse_updates == "on" and not fusable:
+            raise ConfigError("fuse_updates on needs continuous actions and vector goals read as they are "
+                              f"(encoder identity); got {type(encoder).__name__} on {self.env.name!r}")
+        fuse = fusable and cfg.fuse_updates != "off"
+        if fuse:  # one network shape for both: goal features zero-padded to one width
+            width = max(cfg.num_skills, int(np.prod(self.goal_spec.shape)))
+            mu_encoder, encoder = PadEncoder(mu_encoder, width), PadEncoder(encoder, width)
+            object.__setattr__(self, "pair_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder()))
+        object.__setattr__(self, "fuse", fuse)
+        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder))
         object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder))
+        lockstep = cfg.lockstep_rollouts == "on" or (
+            cfg.lockstep_rollouts == "auto" and cfg.goal_mode == "trajectory" and not cfg.overlap_rollouts
+            and self.env.goal_free_reset
+        )
+        if lockstep and not self.env.goal_free_reset:
+            raise ConfigError(f"lockstep_rollouts on: env {self.env.name!r} draws s̃_0 given the goal (reset_for_goal)")
+        object.__setattr__(self, "lockstep", lockstep)
         object.__setattr__(
             self, "disc", Discriminator(
                 cfg.disc, cfg.num_skills, *self.env.disc_feature_bounds, self.env.disc_features, self.env.goal_valid
@@ -173,7 +191,7 @@ class GPIM:
     # -- Step I and Step II rollouts ------------------------------------------------------
     def mu_policy(self, params, skill, deterministic=False):
         """π_μ(a|s, ω) for a batch of skills, as ``policy(obs, t, key)`` for :func:`rollout`."""
-        onehot = jax.nn.one_hot(skill, self.config.num_skills)
+        onehot = self.mu_sac.encode_goal(params["encoder"], jax.nn.one_hot(skill, self.config.num_skills))
 
         def policy(obs, t, k):
             return self.mu_sac.act_from_features(params, SAC.join(obs, onehot), k, deterministic)
@@ -187,8 +205,7 @@ class GPIM:
         if self.trajectory_goals:
 
             def policy(obs, t, k):
-                goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views[t]))
-                return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
+                return self.theta_act(params, goal_views[t], obs, k, deterministic)
 
         else:
             goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views))
@@ -197,6 +214,12 @@ class GPIM:
                 return sac.act_from_features(params, SAC.join(obs, goal_feat), k, deterministic)
 
         return policy
+
+    def theta_act(self, params, goal_view, obs, key, deterministic=False):
+        """π_θ(a|s̃, g) for one goal per env, rendered from ``goal_view [B, d]``."""
+        sac = self.theta_sac
+        goal_feat = sac.encode_goal(params["encoder"], self.render(goal_view))
+        return sac.act_from_features(params, SAC.join(obs, goal_feat), key, deterministic)
 
     def theta_reset(self, key, goal_views):
         """s̃_0 ~ p_0 for each goal (given the goal's object, for envs that name objects)."""
@@ -241,6 +264,50 @@ class GPIM:
 
         _, traj = rollout(self.env, s0, policy, k_roll, self.T)
         return (jax.tree_util.tree_map(lambda x: x[:, :B], traj), jax.tree_util.tree_map(lambda x: x[:, B:], traj))
+
+    def rollout_lockstep(self, mu_params, skill, theta_params, key, deterministic=False, s0=None):
+        """Step I and Step II of trajectory goals in one scan of T + 1 batched env steps.
+
+        π_θ's step t follows g_t = Render(s_{t+1}), the state π_μ reaches at its step t; so
+        iteration i steps π_μ's env (its step i) and π_θ's env (its step i − 1, following
+        Render(s_i)) together, as one env step over a ``[2, B]`` batch. π_θ's env stands still at
+        i = 0 and π_μ's step at i = T is dropped. π_θ sees exactly the goals of the sequential
+        rollouts (no lag); the env runs T + 1 sequential steps instead of 2T. ``s0``: the initial
+        ``(s_0, s̃_0)`` batches (default s_0, s̃_0 ~ p_0: the env's s̃_0 must not depend on the
+        goal, ``env.goal_free_reset``). Returns ``(mu_traj, theta_traj, goal_views [T, B, d])``."""
+        k_mu, k_theta, k_roll = jax.random.split(key, 3)
+        B, T = skill.shape[0], self.T
+        if s0 is None:
+            s0 = (reset_batch(self.env, k_mu, B), reset_batch(self.env, k_theta, B))
+        mu_pi = self.mu_policy(mu_params, skill, deterministic)
+        step_both = jax.vmap(jax.vmap(self.env.step))  # over [π_μ, π_θ] × B envs
+        view = jax.vmap(self.env.goal_view)
+        pair = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), a, b)
+        part = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)
+
+        def step(carry, xs):
+            s_mu, s_theta = carry
+            i, k = xs
+            k_mu_a, k_theta_a = jax.random.split(k)
+            goal_view = view(s_mu)  # Render(s_i): π_θ's goal g_{i-1}
+            a_mu = mu_pi(s_mu.obs, i, k_mu_a)
+            a_theta = self.theta_act(theta_params, goal_view, s_theta.obs, k_theta_a, deterministic)
+            nxt = step_both(pair(s_mu, s_theta), jnp.stack([a_mu, a_theta]))
+            n_mu = part(nxt, 0)
+            n_theta = jax.tree_util.tree_map(lambda new, old: jnp.where(i > 0, new, old), part(nxt, 1), s_theta)
+            out = (
+                Trajectory(obs=s_mu.obs, action=a_mu, next_obs=n_mu.obs, next_view=view(n_mu), done=n_mu.done),
+                Trajectory(obs=s_theta.obs, action=a_theta, next_obs=n_theta.obs, next_view=view(n_theta),
+                           done=n_theta.done),
+                goal_view,
+            )
+            return (n_mu, n_theta), out
+
+        xs = (jnp.arange(T + 1, dtype=jnp.int32), jax.random.split(k_roll, T + 1))
+        _, (mu_traj, theta_traj, goal_views) = jax.lax.scan(step, s0, xs)
+        mu_traj = jax.tree_util.tree_map(lambda x: x[:T], mu_traj)
+        theta_traj = jax.tree_util.tree_map(lambda x: x[1:], theta_traj)
+        return mu_traj, theta_traj, goal_views[1:]
 
     def goal_distance(self, theta_traj: Trajectory, goal_views) -> jax.Array:
         """Normalised distance of π_θ to its goals, per env: final state (final mode) or
@@ -322,6 +389,21 @@ class GPIM:
             next_obs=Obs(state=b["next_obs"], goal=next_goal),
         )
 
+    def encoded(self, sac: SAC, params, tr: Transition) -> Transition:
+        """``tr`` with its goals replaced by ``sac``'s goal features (explicit in next_obs too)."""
+        goal = sac.encode_goal(params["encoder"], tr.obs.goal)
+        nxt = goal if tr.next_obs.goal is None else sac.encode_goal(params["encoder"], tr.next_obs.goal)
+        return tr.replace(obs=Obs(tr.obs.state, goal), next_obs=Obs(tr.next_obs.state, nxt))
+
+    def pair_update(self, pair: SACState, mu_tr: Transition, theta_tr: Transition, keys):
+        """π_μ's and π_θ's SAC updates at once (``fuse``): one ``vmap`` of the same update over
+        the stacked states ``pair`` and the stacked batches, whose goals arrive already encoded
+        (parameter-free encoders). Returns ``(pair, (mu metrics, θ metrics))``."""
+        mu_p, th_p = unstack(pair)
+        batch = stack(self.encoded(self.mu_sac, mu_p.params, mu_tr), self.encoded(self.theta_sac, th_p.params, theta_tr))
+        pair, m = jax.vmap(self.pair_sac.update)(pair, batch, keys)
+        return pair, unstack(m)
+
     # -- Algorithm 1 ----------------------------------------------------------------------
     def train_step(self, state: GPIMState):
         cfg = self.config
@@ -339,6 +421,14 @@ class GPIM:
             mu_traj, theta_traj = self.rollout_both(state.mu.params, skill, state.theta.params, theta_views, k_mu)
             mu_traj, theta_traj = envs(mu_traj, 1), envs(theta_traj, 1)
             pending = self.hold_out(self.goal_views_from(mu_traj), skill, k_hold)  # for the next iteration
+        elif self.lockstep:
+            # Step I, render g_t = Render(s_{t+1}), Step II: π_θ one env step behind π_μ, one scan
+            mu_traj, theta_traj, theta_views = self.rollout_lockstep(
+                state.mu.params, skill, state.theta.params, k_mu
+            )
+            mu_traj, theta_traj, theta_views = envs(mu_traj, 1), envs(theta_traj, 1), envs(theta_views, 1)
+            theta_skill = skill  # trajectory goals hold nothing out
+            pending = (None, None)
         else:
             # Step I: π_μ from s_0 ~ p_0
             mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu), 1)
@@ -354,21 +444,28 @@ class GPIM:
         theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, theta_skill, theta_views))
 
         def update(carry, k):
-            mu, theta, disc = carry
+            mu, theta, disc = carry  # (with fuse: mu = both SAC states stacked, theta unused)
             k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
             mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
-            mu, mu_m = self.mu_sac.update(mu, self.mu_batch(disc.params, mb), k_mu_upd)
+            mu_tr = self.mu_batch(disc.params, mb)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
             disc, d_m = self.disc.update(disc, mb["next_view"], mb["skill"])  # π_μ's data only
             tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
-            theta_tr = self.theta_batch(disc.params, tb)
-            theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
+            theta_tr = self.theta_batch(disc.params, tb)  # r̃ = log q_φ(ω|s̃') − log p(ω)
+            if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
+                mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
+            else:
+                mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd)
+                theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
             m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
                  **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean()}
             return (mu, theta, disc), m
 
-        (mu, theta, disc), upd_m = jax.lax.scan(
-            update, (state.mu, state.theta, state.disc), jax.random.split(k_upd, cfg.updates_per_step)
-        )
+        keys = jax.random.split(k_upd, cfg.updates_per_step)
+        if self.fuse:
+            (pair, _, disc), upd_m = jax.lax.scan(update, (stack(state.mu, state.theta), None, state.disc), keys)
+            mu, theta = unstack(pair)
+        else:
+            (mu, theta, disc), upd_m = jax.lax.scan(update, (state.mu, state.theta, state.disc), keys)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, mu_traj.next_view, skill[None]).mean()
         metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, theta_skill[None]).mean()
@@ -387,6 +484,15 @@ class GPIM:
             pending_skill=pending[1],
         )
         return new_state, metrics
+
+
+def stack(a, b):
+    """Two pytrees of one structure -> one with a leading axis of 2."""
+    return jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), a, b)
+
+
+def unstack(pair):
+    return jax.tree_util.tree_map(lambda x: x[0], pair), jax.tree_util.tree_map(lambda x: x[1], pair)
 
 
 def init_state(config: GPIMConfig, env: GoalEnv, key: jax.Array | None = None) -> GPIMState:

@@ -90,7 +90,7 @@ TINY = dict(
     envs=(2,), brax_env="fast", gpim_env="nav2d", raw_backends=("mjx", "generalized"), raw_steps=5,
     raw_repeats=1, batch_size=8, hidden=8, layers=1, buffer_size=1000, sac_epochs=2, sac_epoch_env_steps=8,
     sac_min_replay=8, sac_eval_envs=1, gpim_calls=2, gpim_max_call_s=60.0, p3_updates=2,
-    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image", "state_overlap"),
+    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image", "state_overlap", "state_sequential"),
 )
 
 
@@ -105,7 +105,7 @@ def test_small_benchmark_in_process(tmp_path):
     rows = res["rows"]
     n = 2
     expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_image/{n}",
-                f"gpim_state_overlap/{n}", f"gpim_low_utd/{n}"}
+                f"gpim_state_overlap/{n}", f"gpim_state_sequential/{n}", f"gpim_low_utd/{n}"}
     assert set(rows) == expected
     for key, r in rows.items():
         assert r["ok"], (key, r.get("error"), r.get("traceback_tail"))
@@ -126,7 +126,12 @@ def test_small_benchmark_in_process(tmp_path):
 
     T = 20  # nav2d's episode length
     assert rows[f"gpim_state_overlap/{n}"]["overlap_rollouts"] and not rows[f"gpim_state/{n}"]["overlap_rollouts"]
-    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_state_overlap/{n}", f"gpim_low_utd/{n}"):
+    # nav2d's preset has final goals: no lockstep in any variant (it is checked on trajectory goals
+    # in test_lockstep.py)
+    assert rows[f"gpim_state_sequential/{n}"]["variant"] == "_sequential"
+    assert not any(rows[k]["lockstep_rollouts"] for k in rows if k.startswith("gpim"))
+    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_state_overlap/{n}", f"gpim_state_sequential/{n}",
+                f"gpim_low_utd/{n}"):
         g = rows[key]
         assert g["T"] == T and g["calls"] == 2 and g["metrics_finite"]
         assert g["env_steps_counted"] == 2 * n * T * g["calls"] == g["env_steps_expected"]
@@ -143,9 +148,10 @@ def test_small_benchmark_in_process(tmp_path):
     data = json.loads(out.read_text())
     rat = data["ratios"]
     per = rat["per_n"][str(n)]
-    p1 = [rows[f"gpim_state{v}/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"] for v in ("", "_overlap")]
-    assert per["P1_plain"] == pytest.approx(p1[0]) and per["P1_overlap"] == pytest.approx(p1[1])
-    assert per["P1"] == pytest.approx(max(p1)) and per["P1_from"] == ("plain" if p1[0] >= p1[1] else "overlap_rollouts")
+    p1 = {v: rows[f"gpim_state{v}/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"]
+          for v in ("", "_overlap", "_sequential")}
+    assert per["P1"] == pytest.approx(p1[""])  # the default config is the figure, never a variant
+    assert per["P1_overlap"] == pytest.approx(p1["_overlap"]) and per["P1_sequential"] == pytest.approx(p1["_sequential"])
     assert per["P2"] == pytest.approx(rows[f"gpim_image/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
     assert per["P2_overlap"] is None  # image_overlap not measured here
     assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] == (per["P2"] >= 0.5)

@@ -1,0 +1,83 @@
+"""Fused SAC updates: π_μ's and π_θ's SAC steps as one vmapped update give the same result as
+two updates in a row, and the train step picks the fused path only where it applies."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs import make_env
+from gpim_jax.buffer import buffer_add, buffer_sample
+from gpim_jax.config import ConfigError
+from gpim_jax.train_step import GPIM, init_state, make_train_step, stack, unstack
+from tests.conftest import tiny_config
+
+
+def _close(a, b, tol=1e-5):
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=tol, atol=tol)
+
+
+@pytest.mark.parametrize("goal_mode", ["final", "trajectory"])
+def test_pair_update_equals_two_updates(goal_mode):
+    cfg = tiny_config(goal_render="state", goal_mode=goal_mode, sac=tiny_config().sac.__class__(
+        hidden=32, batch_size=16, learn_alpha=True))
+    gpim = GPIM(cfg, make_env("nav2d"))
+    assert gpim.fuse
+    state = init_state(cfg, gpim.env)
+    # fill the buffers with one train step's rollouts (no updates)
+    state, _ = jax.jit(make_train_step(tiny_config(**{**cfg.__dict__, "updates_per_step": 0}), gpim.env))(state)
+    mb = buffer_sample(state.mu_buffer, jax.random.PRNGKey(1), 16)
+    tb = buffer_sample(state.theta_buffer, jax.random.PRNGKey(2), 16)
+    mu_tr, th_tr = gpim.mu_batch(state.disc.params, mb), gpim.theta_batch(state.disc.params, tb)
+    keys = jnp.stack([jax.random.PRNGKey(3), jax.random.PRNGKey(4)])
+
+    @jax.jit
+    def both(mu, theta):
+        pair, (m_mu, m_th) = gpim.pair_update(stack(mu, theta), mu_tr, th_tr, keys)
+        mu2, m_mu2 = gpim.mu_sac.update(mu, mu_tr, keys[0])
+        th2, m_th2 = gpim.theta_sac.update(theta, th_tr, keys[1])
+        return unstack(pair), (m_mu, m_th), (mu2, th2), (m_mu2, m_th2)
+
+    fused, fused_m, seq, seq_m = both(state.mu, state.theta)
+    _close(fused, seq)
+    _close(fused_m, seq_m)
+    assert float(jnp.abs(fused[0].params["actor"]["params"]["MLP_0"]["Dense_0"]["kernel"]
+                         - state.mu.params["actor"]["params"]["MLP_0"]["Dense_0"]["kernel"]).max()) > 0  # it moved
+
+
+def test_padded_goal_features_have_one_width():
+    cfg = tiny_config(goal_render="state")  # K = 4 skills, 2-d goals -> width 4
+    gpim = GPIM(cfg, make_env("nav2d"))
+    f_mu = gpim.mu_sac.encode_goal({}, jax.nn.one_hot(jnp.array([1]), 4))
+    f_th = gpim.theta_sac.encode_goal({}, jnp.array([[10.0, 0.0]]))
+    np.testing.assert_allclose(np.asarray(f_mu), [[0, 1, 0, 0]])
+    np.testing.assert_allclose(np.asarray(f_th), [[1, -1, 0, 0]])  # rescaled to [-1, 1], then zeros
+
+
+def test_fuse_applies_only_to_parameter_free_vector_goals():
+    nav = make_env("nav2d")
+    assert GPIM(tiny_config(goal_render="state"), nav).fuse
+    assert not GPIM(tiny_config(goal_render="state", fuse_updates="off"), nav).fuse
+    assert not GPIM(tiny_config(goal_render="image"), nav).fuse  # a conv encoder with parameters
+    with pytest.raises(ConfigError, match="fuse_updates on needs"):
+        GPIM(tiny_config(goal_render="image", fuse_updates="on"), nav)
+    with pytest.raises(ConfigError, match="fuse_updates must be"):
+        tiny_config(fuse_updates="maybe")
+
+
+def test_fused_train_step_learns_like_the_plain_one():
+    """A few train steps each way on nav2d state goals: both finite, the fused one's losses
+    near the plain one's (same batches and keys; only the networks' input padding differs)."""
+    env = make_env("nav2d")
+    out = {}
+    for mode in ("on", "off"):
+        cfg = tiny_config(goal_render="state", fuse_updates=mode, updates_per_step=8)
+        step = jax.jit(make_train_step(cfg, env))
+        state = init_state(cfg, env)
+        for _ in range(3):
+            state, m = step(state)
+        out[mode] = m
+        assert all(np.isfinite(float(v)) for v in m.values())
+        assert int(state.mu.steps) == 24 == int(state.theta.steps)
+    assert out["on"]["disc_loss"] == pytest.approx(float(out["off"]["disc_loss"]), rel=0.2)
