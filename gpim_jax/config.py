@@ -59,10 +59,23 @@ class DiscConfig:
     # as being confidently mis-classified; log(1/K) would make it neutral (reward 0). None: such
     # views are scored by q_φ like any other. Envs whose every state renders a goal are unaffected.
     goalless_log_q: Optional[float] = None
+    # An ensemble of ``ensemble`` discriminators (independent inits, the same batches); q_φ is
+    # their mean. With ``disagreement_bonus`` λ > 0, π_μ's reward gets λ times the ensemble's
+    # disagreement, H(mean_e q_e(·|s')) − mean_e H(q_e(·|s')) (DISDAIN, Strouse et al. 2022): high
+    # where q_φ has not learnt yet, so skills are paid to reach outcomes no skill owns instead of
+    # collapsing onto one. π_θ's reward never includes it.
+    ensemble: int = 1
+    disagreement_bonus: float = 0.0
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")
         _check(self.lr > 0, f"disc.lr must be > 0, got {self.lr}")
+        _check(self.ensemble >= 1, f"disc.ensemble must be >= 1, got {self.ensemble}")
+        _check(self.disagreement_bonus >= 0, f"disc.disagreement_bonus must be >= 0, got {self.disagreement_bonus}")
+        _check(
+            self.disagreement_bonus == 0 or self.ensemble >= 2,
+            "disc.disagreement_bonus needs disc.ensemble >= 2 (one network cannot disagree with itself)",
+        )
 
 
 @dataclasses.dataclass(frozen=True)

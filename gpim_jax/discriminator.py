@@ -49,13 +49,38 @@ class Discriminator:
         high = jnp.asarray(self.view_high, jnp.float32)
         return 2.0 * (view - low) / (high - low) - 1.0
 
+    @property
+    def ensemble(self) -> int:
+        return self.config.ensemble
+
     def init(self, key) -> DiscState:
-        params = self.net.init(key, jnp.zeros((1, len(self.view_low)), jnp.float32))
+        x = jnp.zeros((1, len(self.view_low)), jnp.float32)
+        if self.ensemble == 1:
+            params = self.net.init(key, x)
+        else:  # member parameters stacked on a leading axis
+            params = jax.vmap(lambda k: self.net.init(k, x))(jax.random.split(key, self.ensemble))
         return DiscState(params=params, opt_state=self.optimizer.init(params))
 
+    def member_log_probs(self, params, view) -> jax.Array:
+        """log q_e(·|view) of each member: ``[E, ..., K]`` (E = 1 without an ensemble)."""
+        x = self._normalise(view)
+        if self.ensemble == 1:
+            return jax.nn.log_softmax(self.net.apply(params, x), axis=-1)[None]
+        return jax.nn.log_softmax(jax.vmap(lambda p: self.net.apply(p, x))(params), axis=-1)
+
     def log_probs(self, params, view) -> jax.Array:
-        """log q_φ(·|view): ``[..., K]``."""
-        return jax.nn.log_softmax(self.net.apply(params, self._normalise(view)), axis=-1)
+        """log q_φ(·|view): ``[..., K]``; with an ensemble, the log of the members' mean."""
+        member = self.member_log_probs(params, view)
+        if self.ensemble == 1:
+            return member[0]
+        return jax.nn.logsumexp(member, axis=0) - jnp.log(float(self.ensemble))
+
+    def disagreement(self, params, view) -> jax.Array:
+        """H(mean_e q_e) − mean_e H(q_e) ``[...]``, ≥ 0; 0 without an ensemble."""
+        member = self.member_log_probs(params, view)
+        mean = self.log_probs(params, view)
+        entropy = lambda logp: -jnp.sum(jnp.exp(logp) * logp, axis=-1)  # noqa: E731
+        return entropy(mean) - entropy(member).mean(axis=0)
 
     def mask(self, view) -> Optional[jax.Array]:
         """Which views q_φ scores (``[...]`` bool), or None for all: with ``goalless_log_q`` set,
@@ -64,23 +89,29 @@ class Discriminator:
             return None
         return self.informative(view)
 
-    def reward(self, params, view, skill) -> jax.Array:
+    def reward(self, params, view, skill, explore: bool = False) -> jax.Array:
         """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set;
-        ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``)."""
+        ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``).
+        ``explore`` (π_μ's reward): plus ``disagreement_bonus`` × the ensemble's disagreement."""
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
         if self.config.log_q_floor is not None:
             logq = jnp.maximum(logq, self.config.log_q_floor)
         m = self.mask(view)
         if m is not None:
             logq = jnp.where(m, logq, self.config.goalless_log_q)
-        return logq + jnp.log(float(self.num_skills))
+        r = logq + jnp.log(float(self.num_skills))
+        if explore and self.config.disagreement_bonus > 0:
+            r = r + self.config.disagreement_bonus * self.disagreement(params, view)
+        return r
 
     def loss(self, params, view, skill):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
         ones; 0 where a batch has none)."""
-        logp = self.log_probs(params, view)
-        logq = jnp.take_along_axis(logp, skill[..., None], axis=-1)[..., 0]
-        hit = (jnp.argmax(logp, axis=-1) == skill).astype(jnp.float32)
+        # each member learns on its own: the loss is the mean of the members' own −log q_e
+        member = self.member_log_probs(params, view)
+        logq = jnp.take_along_axis(member, jnp.broadcast_to(skill[None, ..., None], member.shape[:-1] + (1,)),
+                                   axis=-1)[..., 0].mean(axis=0)
+        hit = (jnp.argmax(self.log_probs(params, view), axis=-1) == skill).astype(jnp.float32)
         m = self.mask(view)
         if m is None:
             return -jnp.mean(logq), jnp.mean(hit)

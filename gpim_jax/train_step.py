@@ -368,7 +368,7 @@ class GPIM:
         return Transition(
             obs=self.skill_obs(b["obs"], b["skill"]),
             action=b["action"],
-            reward=self.disc.reward(disc_params, b["next_view"], b["skill"]),
+            reward=self.disc.reward(disc_params, b["next_view"], b["skill"], explore=True),
             discount=1.0 - b["done"],
             next_obs=Obs(state=b["next_obs"], goal=None),  # same skill
         )
@@ -470,6 +470,8 @@ class GPIM:
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, mu_traj.next_view, skill[None]).mean()
         metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, theta_skill[None]).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
+        if cfg.disc.ensemble > 1:
+            metrics["disc_disagreement"] = self.disc.disagreement(disc.params, mu_traj.next_view).mean()
 
         new_state = GPIMState(
             mu=mu,

@@ -90,7 +90,7 @@ TINY = dict(
     envs=(2,), brax_env="fast", gpim_env="nav2d", raw_backends=("mjx", "generalized"), raw_steps=5,
     raw_repeats=1, batch_size=8, hidden=8, layers=1, buffer_size=1000, sac_epochs=2, sac_epoch_env_steps=8,
     sac_min_replay=8, sac_eval_envs=1, gpim_calls=2, gpim_max_call_s=60.0, p3_updates=2,
-    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image", "state_overlap", "state_sequential"),
+    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image", "state_overlap", "state_plain"),
 )
 
 
@@ -105,7 +105,7 @@ def test_small_benchmark_in_process(tmp_path):
     rows = res["rows"]
     n = 2
     expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_image/{n}",
-                f"gpim_state_overlap/{n}", f"gpim_state_sequential/{n}", f"gpim_low_utd/{n}"}
+                f"gpim_state_overlap/{n}", f"gpim_state_plain/{n}", f"gpim_low_utd/{n}"}
     assert set(rows) == expected
     for key, r in rows.items():
         assert r["ok"], (key, r.get("error"), r.get("traceback_tail"))
@@ -128,9 +128,11 @@ def test_small_benchmark_in_process(tmp_path):
     assert rows[f"gpim_state_overlap/{n}"]["overlap_rollouts"] and not rows[f"gpim_state/{n}"]["overlap_rollouts"]
     # nav2d's preset has final goals: no lockstep in any variant (it is checked on trajectory goals
     # in test_lockstep.py)
-    assert rows[f"gpim_state_sequential/{n}"]["variant"] == "_sequential"
+    assert rows[f"gpim_state_plain/{n}"]["variant"] == "_plain"
     assert not any(rows[k]["lockstep_rollouts"] for k in rows if k.startswith("gpim"))
-    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_state_overlap/{n}", f"gpim_state_sequential/{n}",
+    assert rows[f"gpim_state/{n}"]["fuse_updates"] and not rows[f"gpim_state_plain/{n}"]["fuse_updates"]
+    assert not rows[f"gpim_image/{n}"]["fuse_updates"]  # the conv encoder has parameters
+    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_state_overlap/{n}", f"gpim_state_plain/{n}",
                 f"gpim_low_utd/{n}"):
         g = rows[key]
         assert g["T"] == T and g["calls"] == 2 and g["metrics_finite"]
@@ -149,9 +151,9 @@ def test_small_benchmark_in_process(tmp_path):
     rat = data["ratios"]
     per = rat["per_n"][str(n)]
     p1 = {v: rows[f"gpim_state{v}/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"]
-          for v in ("", "_overlap", "_sequential")}
+          for v in ("", "_overlap", "_plain")}
     assert per["P1"] == pytest.approx(p1[""])  # the default config is the figure, never a variant
-    assert per["P1_overlap"] == pytest.approx(p1["_overlap"]) and per["P1_sequential"] == pytest.approx(p1["_sequential"])
+    assert per["P1_overlap"] == pytest.approx(p1["_overlap"]) and per["P1_plain"] == pytest.approx(p1["_plain"])
     assert per["P2"] == pytest.approx(rows[f"gpim_image/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
     assert per["P2_overlap"] is None  # image_overlap not measured here
     assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] == (per["P2"] >= 0.5)

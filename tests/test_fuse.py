@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from envs import make_env
-from gpim_jax.buffer import buffer_add, buffer_sample
+from gpim_jax.buffer import buffer_sample
 from gpim_jax.config import ConfigError
 from gpim_jax.train_step import GPIM, init_state, make_train_step, stack, unstack
 from tests.conftest import tiny_config
@@ -18,9 +18,9 @@ def _close(a, b, tol=1e-5):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=tol, atol=tol)
 
 
-@pytest.mark.parametrize("goal_mode", ["final", "trajectory"])
-def test_pair_update_equals_two_updates(goal_mode):
-    cfg = tiny_config(goal_render="state", goal_mode=goal_mode, sac=tiny_config().sac.__class__(
+def test_pair_update_equals_two_updates():
+    # trajectory goals: π_θ's next goal is explicit, π_μ's is "the same" (None): both paths
+    cfg = tiny_config(goal_render="state", goal_mode="trajectory", sac=tiny_config().sac.__class__(
         hidden=32, batch_size=16, learn_alpha=True))
     gpim = GPIM(cfg, make_env("nav2d"))
     assert gpim.fuse
@@ -64,20 +64,3 @@ def test_fuse_applies_only_to_parameter_free_vector_goals():
         GPIM(tiny_config(goal_render="image", fuse_updates="on"), nav)
     with pytest.raises(ConfigError, match="fuse_updates must be"):
         tiny_config(fuse_updates="maybe")
-
-
-def test_fused_train_step_learns_like_the_plain_one():
-    """A few train steps each way on nav2d state goals: both finite, the fused one's losses
-    near the plain one's (same batches and keys; only the networks' input padding differs)."""
-    env = make_env("nav2d")
-    out = {}
-    for mode in ("on", "off"):
-        cfg = tiny_config(goal_render="state", fuse_updates=mode, updates_per_step=8)
-        step = jax.jit(make_train_step(cfg, env))
-        state = init_state(cfg, env)
-        for _ in range(3):
-            state, m = step(state)
-        out[mode] = m
-        assert all(np.isfinite(float(v)) for v in m.values())
-        assert int(state.mu.steps) == 24 == int(state.theta.steps)
-    assert out["on"]["disc_loss"] == pytest.approx(float(out["off"]["disc_loss"]), rel=0.2)

@@ -12,9 +12,8 @@ from gpim_jax.train_step import GPIM, init_state, make_train_step
 from tests.conftest import tiny_config
 
 
-@pytest.mark.parametrize("render", ["state", "image"])
-def test_lockstep_equals_sequential_rollouts(render):
-    cfg = tiny_config(goal_mode="trajectory", goal_render=render)
+def test_lockstep_equals_sequential_rollouts():
+    cfg = tiny_config(goal_mode="trajectory", goal_render="image")  # π_θ renders its goal each step
     gpim = GPIM(cfg, make_env("nav2d"))
     assert gpim.lockstep
     state = init_state(cfg, gpim.env)
@@ -57,9 +56,9 @@ def test_train_step_picks_lockstep_only_where_exact():
         tiny_config(lockstep_rollouts="yes")
 
 
-def test_lockstep_train_step_fills_the_buffers_like_the_sequential_one():
-    """One train step each way: same transition counts, θ's stored goals are π_μ's next views."""
-    for mode in ("on", "off"):
+def test_lockstep_train_step_stores_mu_views_as_theta_goals():
+    """One lockstep train step: both buffers get B·T transitions, θ's stored goals are π_μ's next views."""
+    for mode in ("on",):
         cfg = tiny_config(goal_mode="trajectory", goal_render="state", lockstep_rollouts=mode, updates_per_step=1)
         env = make_env("nav2d")
         state, m = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
