@@ -13,6 +13,11 @@ One ``train_step(state) -> (state, metrics)``:
    step of q_φ maximising log q_φ(ω|s_{t+1}) on π_μ's data, and a SAC update of π_θ on
    r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ.
 
+Two exact shortcuts, on where they apply: with trajectory goals, steps 2–4 run as one lockstep
+scan (π_θ one env step behind π_μ, ``rollout_lockstep``); with vector goals, step 6's two SAC
+updates run as one vmapped update (``pair_update``). See ``GPIMConfig.lockstep_rollouts`` and
+``fuse_updates``.
+
 ``make_train_step(config, env)`` returns that function; ``make_train_call`` scans it between the
 host's logging / evaluation / checkpoint points. With ``config.data_parallel`` on, the same step
 runs SPMD over a device mesh (``gpim_jax.parallel``): envs and buffers sharded, parameters
