@@ -19,9 +19,10 @@ install: $(VENV)/.installed
 train: install
 	$(PY) -m gpim_jax train --env $(ENV) $(if $(RUN_DIR),--run-dir $(RUN_DIR)) $(ARGS)
 
-## the test suite (CPU, jitted, <= 10 min)
+## the test suite (CPU, jitted, <= 10 min; TEST_WORKERS pytest-xdist processes, 1 = none)
+TEST_WORKERS ?= 2
 test: install
-	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900
+	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900 $(if $(filter-out 1,$(TEST_WORKERS)),-n $(TEST_WORKERS))
 
 ## evaluate RUN_DIR on GOALS (.npy of goal states)
 evaluate: install
