@@ -348,8 +348,7 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, va
 def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Optional[int], backend: str) -> dict:
     """GPIM's train call (one train step per call): compile, then timed calls. ``goal_render``
     may carry a suffix of ``VARIANTS`` (:func:`split_mode`)."""
-    from gpim_jax.train_step import GPIM
-    from gpim_jax.train_step import init_state, make_train_call
+    from gpim_jax.train_step import GPIM, init_state, make_train_call
 
     goal_render, variant = split_mode(goal_render)
 

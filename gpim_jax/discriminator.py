@@ -68,17 +68,20 @@ class Discriminator:
             return jax.nn.log_softmax(self.net.apply(params, x), axis=-1)[None]
         return jax.nn.log_softmax(jax.vmap(lambda p: self.net.apply(p, x))(params), axis=-1)
 
-    def log_probs(self, params, view) -> jax.Array:
-        """log q_φ(·|view): ``[..., K]``; with an ensemble, the log of the members' mean."""
-        member = self.member_log_probs(params, view)
+    def _mixture(self, member) -> jax.Array:
+        """The members' ``[E, ..., K]`` log probabilities -> log of their mean, ``[..., K]``."""
         if self.ensemble == 1:
             return member[0]
         return jax.nn.logsumexp(member, axis=0) - jnp.log(float(self.ensemble))
 
+    def log_probs(self, params, view) -> jax.Array:
+        """log q_φ(·|view): ``[..., K]``; with an ensemble, the log of the members' mean."""
+        return self._mixture(self.member_log_probs(params, view))
+
     def disagreement(self, params, view) -> jax.Array:
         """H(mean_e q_e) − mean_e H(q_e) ``[...]``, ≥ 0; 0 without an ensemble."""
         member = self.member_log_probs(params, view)
-        mean = self.log_probs(params, view)
+        mean = self._mixture(member)
         entropy = lambda logp: -jnp.sum(jnp.exp(logp) * logp, axis=-1)  # noqa: E731
         return entropy(mean) - entropy(member).mean(axis=0)
 
@@ -111,7 +114,7 @@ class Discriminator:
         member = self.member_log_probs(params, view)
         logq = jnp.take_along_axis(member, jnp.broadcast_to(skill[None, ..., None], member.shape[:-1] + (1,)),
                                    axis=-1)[..., 0].mean(axis=0)
-        hit = (jnp.argmax(self.log_probs(params, view), axis=-1) == skill).astype(jnp.float32)
+        hit = (jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32)
         m = self.mask(view)
         if m is None:
             return -jnp.mean(logq), jnp.mean(hit)

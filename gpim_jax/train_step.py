@@ -206,13 +206,13 @@ class GPIM:
     def theta_policy(self, params, goal_views, deterministic=False):
         """π_θ(a|s̃, g) for goals rendered from ``goal_views`` (g_t at step t for trajectory
         goals; one goal, encoded once per episode, otherwise)."""
-        sac = self.theta_sac
         if self.trajectory_goals:
 
             def policy(obs, t, k):
                 return self.theta_act(params, goal_views[t], obs, k, deterministic)
 
         else:
+            sac = self.theta_sac
             goal_feat = sac.encode_goal(params["encoder"], self.render(goal_views))
 
             def policy(obs, t, k):
@@ -287,8 +287,6 @@ class GPIM:
         mu_pi = self.mu_policy(mu_params, skill, deterministic)
         step_both = jax.vmap(jax.vmap(self.env.step))  # over [π_μ, π_θ] × B envs
         view = jax.vmap(self.env.goal_view)
-        pair = lambda a, b: jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), a, b)
-        part = lambda tree, i: jax.tree_util.tree_map(lambda x: x[i], tree)
 
         def step(carry, xs):
             s_mu, s_theta = carry
@@ -297,9 +295,8 @@ class GPIM:
             goal_view = view(s_mu)  # Render(s_i): π_θ's goal g_{i-1}
             a_mu = mu_pi(s_mu.obs, i, k_mu_a)
             a_theta = self.theta_act(theta_params, goal_view, s_theta.obs, k_theta_a, deterministic)
-            nxt = step_both(pair(s_mu, s_theta), jnp.stack([a_mu, a_theta]))
-            n_mu = part(nxt, 0)
-            n_theta = jax.tree_util.tree_map(lambda new, old: jnp.where(i > 0, new, old), part(nxt, 1), s_theta)
+            n_mu, n_theta = unstack(step_both(stack(s_mu, s_theta), jnp.stack([a_mu, a_theta])))
+            n_theta = jax.tree_util.tree_map(lambda new, old: jnp.where(i > 0, new, old), n_theta, s_theta)
             out = (
                 Trajectory(obs=s_mu.obs, action=a_mu, next_obs=n_mu.obs, next_view=view(n_mu), done=n_mu.done),
                 Trajectory(obs=s_theta.obs, action=a_theta, next_obs=n_theta.obs, next_view=view(n_theta),
@@ -394,18 +391,19 @@ class GPIM:
             next_obs=Obs(state=b["next_obs"], goal=next_goal),
         )
 
-    def encoded(self, sac: SAC, params, tr: Transition) -> Transition:
-        """``tr`` with its goals replaced by ``sac``'s goal features (explicit in next_obs too)."""
-        goal = sac.encode_goal(params["encoder"], tr.obs.goal)
-        nxt = goal if tr.next_obs.goal is None else sac.encode_goal(params["encoder"], tr.next_obs.goal)
+    @staticmethod
+    def encoded(sac: SAC, tr: Transition) -> Transition:
+        """``tr`` with its goals replaced by ``sac``'s goal features (explicit in next_obs too);
+        for the parameter-free encoders of ``fuse`` only."""
+        goal = sac.encode_goal({}, tr.obs.goal)
+        nxt = goal if tr.next_obs.goal is None else sac.encode_goal({}, tr.next_obs.goal)
         return tr.replace(obs=Obs(tr.obs.state, goal), next_obs=Obs(tr.next_obs.state, nxt))
 
     def pair_update(self, pair: SACState, mu_tr: Transition, theta_tr: Transition, keys):
         """π_μ's and π_θ's SAC updates at once (``fuse``): one ``vmap`` of the same update over
         the stacked states ``pair`` and the stacked batches, whose goals arrive already encoded
         (parameter-free encoders). Returns ``(pair, (mu metrics, θ metrics))``."""
-        mu_p, th_p = unstack(pair)
-        batch = stack(self.encoded(self.mu_sac, mu_p.params, mu_tr), self.encoded(self.theta_sac, th_p.params, theta_tr))
+        batch = stack(self.encoded(self.mu_sac, mu_tr), self.encoded(self.theta_sac, theta_tr))
         pair, m = jax.vmap(self.pair_sac.update)(pair, batch, keys)
         return pair, unstack(m)
 

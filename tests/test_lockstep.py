@@ -58,13 +58,12 @@ def test_train_step_picks_lockstep_only_where_exact():
 
 def test_lockstep_train_step_stores_mu_views_as_theta_goals():
     """One lockstep train step: both buffers get B·T transitions, θ's stored goals are π_μ's next views."""
-    for mode in ("on",):
-        cfg = tiny_config(goal_mode="trajectory", goal_render="state", lockstep_rollouts=mode, updates_per_step=1)
-        env = make_env("nav2d")
-        state, m = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
-        n = cfg.num_envs * env.episode_length
-        assert int(state.mu_buffer.size) == n == int(state.theta_buffer.size)
-        mu, th = state.mu_buffer.data, state.theta_buffer.data
-        # the goal π_θ stored at (t, env) is the view π_μ reached at its step t in that env
-        np.testing.assert_allclose(np.asarray(th["goal_view"][:n]), np.asarray(mu["next_view"][:n]), atol=1e-6)
-        assert np.isfinite(float(m["delta_r"]))
+    cfg = tiny_config(goal_mode="trajectory", goal_render="state", lockstep_rollouts="on", updates_per_step=1)
+    env = make_env("nav2d")
+    state, m = jax.jit(make_train_step(cfg, env))(init_state(cfg, env))
+    n = cfg.num_envs * env.episode_length
+    assert int(state.mu_buffer.size) == n == int(state.theta_buffer.size)
+    mu, th = state.mu_buffer.data, state.theta_buffer.data
+    # the goal π_θ stored at (t, env) is the view π_μ reached at its step t in that env
+    np.testing.assert_allclose(np.asarray(th["goal_view"][:n]), np.asarray(mu["next_view"][:n]), atol=1e-6)
+    assert np.isfinite(float(m["delta_r"]))
