@@ -38,3 +38,23 @@ def trained_run(tmp_path_factory):
     cfg = tiny_config()
     summary = train(cfg, run_dir, log=lambda *_: None)
     return run_dir, cfg, summary
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cli_docstrings_read_before_any_thread():
+    """tyro reads the config classes' docstrings with ``ast.parse`` the first time it builds a
+    parser (and caches them). CPython 3.11.7's AST builder keeps its recursion depth in shared
+    state, so a parse racing another thread's (orbax's background threads format tracebacks,
+    which parse source lines) can fail with "AST constructor recursion depth mismatch" (seen once
+    in test_checkpoint_cli under xdist). Building the parsers here, before any test starts such a
+    thread, fills tyro's cache so the CLI tests never parse concurrently."""
+    import warnings
+
+    import tyro
+
+    from gpim_jax.__main__ import EvaluateArgs, TrainArgs
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for cls in (TrainArgs, EvaluateArgs):
+            tyro.extras.get_parser(cls)
