@@ -32,6 +32,11 @@ class SACConfig:
     learn_alpha: bool = False
     target_entropy: Optional[float] = None  # default: -action_size
     batch_size: int = 256
+    # Actor and critics affine in the goal features (networks.GoalLinear): a state-only trunk
+    # and one output head per goal feature, mixed by the goal's values. For π_μ (one-hot ω) that is
+    # one head per skill; for π_θ a goal that is an affine combination of trained goals (a held-out
+    # code such as 11 = 10 + 01 − 00) gets the same combination of their outputs.
+    goal_linear: bool = False
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
@@ -66,11 +71,22 @@ class DiscConfig:
     # collapsing onto one. π_θ's reward never includes it.
     ensemble: int = 1
     disagreement_bonus: float = 0.0
+    # State-marginal exploration for π_μ (the paper's maze section, after Lee et al. 2019):
+    # r'_t = λ·[log q_φ(ω|s') − log p(ω)] + (λ − 1)·log q_ν(s'), with q_ν a density model of the
+    # views q_φ sees on π_μ's data (a diagonal Gaussian mixture of ``density_components``
+    # components, std ≥ ``density_min_std`` in q_φ's [-1, 1] input units, fitted by SGD beside
+    # q_φ). λ = 1: plain DIAYN reward (off). π_θ's reward never includes it.
+    density_lambda: float = 1.0
+    density_components: int = 8
+    density_min_std: float = 0.05
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")
         _check(self.lr > 0, f"disc.lr must be > 0, got {self.lr}")
         _check(self.ensemble >= 1, f"disc.ensemble must be >= 1, got {self.ensemble}")
+        _check(0.0 <= self.density_lambda <= 1.0, f"disc.density_lambda must be in [0, 1], got {self.density_lambda}")
+        _check(self.density_components >= 1, f"disc.density_components must be >= 1, got {self.density_components}")
+        _check(self.density_min_std > 0, f"disc.density_min_std must be > 0, got {self.density_min_std}")
         _check(self.disagreement_bonus >= 0, f"disc.disagreement_bonus must be >= 0, got {self.disagreement_bonus}")
         _check(
             self.disagreement_bonus == 0 or self.ensemble >= 2,

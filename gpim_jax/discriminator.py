@@ -3,6 +3,10 @@
 Loss: −log q_φ(ω|s_{t+1}) on π_μ's transitions only. Reward: log q_φ(ω|s_{t+1}) − log p(ω) with
 p(ω) uniform over K skills, so −log p(ω) = log K. The view is rescaled from the env's box to
 [-1, 1] before the network.
+
+With ``density_lambda`` λ < 1 the discriminator also fits a density model q_ν of the same
+(rescaled) views, and π_μ's reward becomes λ·[log q_φ(ω|s') − log p(ω)] + (λ − 1)·log q_ν(s')
+(the paper's state-marginal variant); its parameters then sit beside q_φ's, ``{"q": ..., "nu": ...}``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from flax import struct
 
 from gpim_jax.config import DiscConfig
 from gpim_jax.networks import Discriminator as DiscriminatorNet
+from gpim_jax.networks import GaussianMixtureDensity
 
 
 @struct.dataclass
@@ -53,16 +58,35 @@ class Discriminator:
     def ensemble(self) -> int:
         return self.config.ensemble
 
+    @property
+    def with_density(self) -> bool:
+        return self.config.density_lambda < 1.0
+
+    @property
+    def density_net(self) -> GaussianMixtureDensity:
+        return GaussianMixtureDensity(self.config.density_components, self.config.density_min_std)
+
     def init(self, key) -> DiscState:
         x = jnp.zeros((1, len(self.view_low)), jnp.float32)
+        k_q, k_nu = jax.random.split(key)
         if self.ensemble == 1:
             params = self.net.init(key, x)
         else:  # member parameters stacked on a leading axis
             params = jax.vmap(lambda k: self.net.init(k, x))(jax.random.split(key, self.ensemble))
+        if self.with_density:
+            params = {"q": params, "nu": self.density_net.init(k_nu, x)}
         return DiscState(params=params, opt_state=self.optimizer.init(params))
+
+    def _q(self, params):
+        return params["q"] if self.with_density else params
+
+    def log_density(self, params, view) -> jax.Array:
+        """log q_ν(view) ``[...]`` of the density model (in q_φ's rescaled input units)."""
+        return self.density_net.apply(params["nu"], self._normalise(view))
 
     def member_log_probs(self, params, view) -> jax.Array:
         """log q_e(·|view) of each member: ``[E, ..., K]`` (E = 1 without an ensemble)."""
+        params = self._q(params)
         x = self._normalise(view)
         if self.ensemble == 1:
             return jax.nn.log_softmax(self.net.apply(params, x), axis=-1)[None]
@@ -95,7 +119,8 @@ class Discriminator:
     def reward(self, params, view, skill, explore: bool = False) -> jax.Array:
         """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set;
         ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``).
-        ``explore`` (π_μ's reward): plus ``disagreement_bonus`` × the ensemble's disagreement."""
+        ``explore`` (π_μ's reward): plus ``disagreement_bonus`` × the ensemble's disagreement, and
+        with ``density_lambda`` λ < 1, λ·(that) + (λ − 1)·log q_ν(view)."""
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
         if self.config.log_q_floor is not None:
             logq = jnp.maximum(logq, self.config.log_q_floor)
@@ -105,6 +130,9 @@ class Discriminator:
         r = logq + jnp.log(float(self.num_skills))
         if explore and self.config.disagreement_bonus > 0:
             r = r + self.config.disagreement_bonus * self.disagreement(params, view)
+        if explore and self.with_density:
+            lam = self.config.density_lambda
+            r = lam * r + (lam - 1.0) * self.log_density(params, view)
         return r
 
     def loss(self, params, view, skill):
@@ -122,8 +150,17 @@ class Discriminator:
         n = jnp.maximum(w.sum(), 1.0)
         return -(w * logq).sum() / n, (w * hit).sum() / n
 
+    def _objective(self, params, view, skill):
+        loss, acc = self.loss(params, view, skill)
+        aux = {"disc_loss": loss, "disc_accuracy": acc}
+        if self.with_density:  # q_ν: maximum likelihood on the same views (all of them)
+            nll = -jnp.mean(self.log_density(params, view))
+            aux["density_nll"] = nll
+            loss = loss + nll
+        return loss, aux
+
     def update(self, state: DiscState, view, skill):
-        (loss, acc), grads = jax.value_and_grad(self.loss, has_aux=True)(state.params, view, skill)
+        (_, metrics), grads = jax.value_and_grad(self._objective, has_aux=True)(state.params, view, skill)
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
-        return DiscState(params=params, opt_state=opt_state), {"disc_loss": loss, "disc_accuracy": acc}
+        return DiscState(params=params, opt_state=opt_state), metrics

@@ -26,14 +26,42 @@ class MLP(nn.Module):
         return x
 
 
+class GoalLinear(nn.Module):
+    """An output that is affine in the goal features: ``features`` = state ++ goal features
+    (the first ``split`` entries are the state); a ReLU trunk reads the state (and ``extra``, e.g.
+    a critic's action) only, and out = W_0·h(s) + Σ_j g_j·W_j·h(s) + biases. For every state the
+    output is then an affine function of g, so a goal that is an affine combination of trained
+    goals gets the same combination of their outputs (e.g. the code 11 = 10 + 01 − 00)."""
+
+    hidden: Sequence[int]
+    out: int
+    split: int
+
+    @nn.compact
+    def __call__(self, features, extra=None):
+        state, goal = features[..., : self.split], features[..., self.split:]
+        if extra is not None:
+            state = jnp.concatenate([state, extra], axis=-1)
+        h = MLP(self.hidden)(state)
+        g = jnp.concatenate([jnp.ones(goal.shape[:-1] + (1,), goal.dtype), goal], axis=-1)
+        w = nn.Dense(self.out * g.shape[-1])(h).reshape(h.shape[:-1] + (g.shape[-1], self.out))
+        return jnp.einsum("...j,...jo->...o", g, w)
+
+
 class TanhGaussianActor(nn.Module):
-    """π(a|features): a diagonal Gaussian squashed by tanh into [-1, 1]^A."""
+    """π(a|features): a diagonal Gaussian squashed by tanh into [-1, 1]^A. With ``split`` (the
+    state's width), its outputs are affine in the goal features (:class:`GoalLinear`)."""
 
     hidden: Sequence[int]
     action_size: int
+    split: Optional[int] = None
 
     @nn.compact
     def __call__(self, features):
+        if self.split is not None:
+            out = GoalLinear(self.hidden, 2 * self.action_size, self.split)(features)
+            mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
+            return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         h = MLP(self.hidden)(features)
         mean = nn.Dense(self.action_size)(h)
         log_std = jnp.clip(nn.Dense(self.action_size)(h), LOG_STD_MIN, LOG_STD_MAX)
@@ -49,9 +77,13 @@ class TwinCritic(nn.Module):
     """Two independent Q(features, action) heads; returns ``[2, batch]``."""
 
     hidden: Sequence[int]
+    split: Optional[int] = None  # see GoalLinear
 
     @nn.compact
     def __call__(self, features, action):
+        if self.split is not None:
+            head = lambda: GoalLinear(self.hidden, 1, self.split)(features, action)[..., 0]  # noqa: E731
+            return jnp.stack([head(), head()], axis=0)
         x = jnp.concatenate([features, action], axis=-1)
         q1 = MLP(self.hidden, out=1)(x)[..., 0]
         q2 = MLP(self.hidden, out=1)(x)[..., 0]
@@ -63,9 +95,12 @@ class CategoricalActor(nn.Module):
 
     hidden: Sequence[int]
     num_actions: int
+    split: Optional[int] = None  # see GoalLinear
 
     @nn.compact
     def __call__(self, features):
+        if self.split is not None:
+            return GoalLinear(self.hidden, self.num_actions, self.split)(features)
         return MLP(self.hidden, out=self.num_actions)(features)
 
 
@@ -74,9 +109,13 @@ class TwinDiscreteCritic(nn.Module):
 
     hidden: Sequence[int]
     num_actions: int
+    split: Optional[int] = None  # see GoalLinear
 
     @nn.compact
     def __call__(self, features):
+        if self.split is not None:
+            head = lambda: GoalLinear(self.hidden, self.num_actions, self.split)(features)  # noqa: E731
+            return jnp.stack([head(), head()], axis=0)
         q1 = MLP(self.hidden, out=self.num_actions)(features)
         q2 = MLP(self.hidden, out=self.num_actions)(features)
         return jnp.stack([q1, q2], axis=0)
@@ -293,3 +332,25 @@ class Discriminator(nn.Module):
     @nn.compact
     def __call__(self, view):
         return MLP(self.hidden, out=self.num_skills)(view)
+
+
+class GaussianMixtureDensity(nn.Module):
+    """q_ν(x): a mixture of ``components`` diagonal Gaussians over ``[..., d]`` inputs in
+    [-1, 1]^d (means drawn uniformly there, std 0.5 at init, never below ``min_std``); returns
+    log q_ν(x) ``[...]``. The density model of the state-marginal bonus (``DiscConfig.density_lambda``)."""
+
+    components: int
+    min_std: float
+
+    @nn.compact
+    def __call__(self, x):
+        d = x.shape[-1]
+        logits = self.param("logits", nn.initializers.zeros, (self.components,))
+        means = self.param("means", nn.initializers.uniform(2.0), (self.components, d))
+        raw_std = self.param("raw_std", nn.initializers.constant(0.5), (self.components, d))
+        std = self.min_std + nn.softplus(raw_std)
+        mixture = distrax.MixtureSameFamily(
+            mixture_distribution=distrax.Categorical(logits=logits),
+            components_distribution=distrax.MultivariateNormalDiag(means - 1.0, std),
+        )
+        return mixture.log_prob(x)

@@ -66,15 +66,25 @@ class SAC:
     config: SACConfig
     action_size: int
     encoder: nn.Module = IdentityEncoder()
+    state_size: Optional[int] = None  # the observation's width; needed by ``config.goal_linear``
 
     # -- networks -------------------------------------------------------------------------
     @property
+    def split(self) -> Optional[int]:
+        """Where the goal features start in the networks' input, with ``goal_linear`` (else None)."""
+        if not self.config.goal_linear:
+            return None
+        if self.state_size is None:
+            raise ValueError("SAC with sac.goal_linear needs state_size (the observation's width)")
+        return self.state_size
+
+    @property
     def actor(self) -> TanhGaussianActor:
-        return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size)
+        return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size, self.split)
 
     @property
     def critic(self) -> TwinCritic:
-        return TwinCritic((self.config.hidden,) * self.config.layers)
+        return TwinCritic((self.config.hidden,) * self.config.layers, self.split)
 
     @property
     def optimizer(self) -> optax.GradientTransformation:
@@ -233,11 +243,11 @@ class DiscreteSAC(SAC):
 
     @property
     def actor(self) -> CategoricalActor:
-        return CategoricalActor((self.config.hidden,) * self.config.layers, self.action_size)
+        return CategoricalActor((self.config.hidden,) * self.config.layers, self.action_size, self.split)
 
     @property
     def critic(self) -> TwinDiscreteCritic:
-        return TwinDiscreteCritic((self.config.hidden,) * self.config.layers, self.action_size)
+        return TwinDiscreteCritic((self.config.hidden,) * self.config.layers, self.action_size, self.split)
 
     @property
     def target_entropy(self) -> float:

@@ -110,6 +110,7 @@ class GPIM:
         if cfg.holdout_goals:
             self.env.check_goal_set(cfg.holdout_goals)
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
+        obs_size = int(self.env.observation_size)
         mu_encoder, encoder = IdentityEncoder(), make_goal_encoder(cfg, self.env, mode)
         fusable = not self.env.discrete_actions and isinstance(encoder, IdentityEncoder)
         if cfg.fuse_updates == "on" and not fusable:
@@ -119,10 +120,10 @@ class GPIM:
         if fuse:  # one network shape for both: goal features zero-padded to one width
             width = max(cfg.num_skills, int(np.prod(self.goal_spec.shape)))
             mu_encoder, encoder = PadEncoder(mu_encoder, width), PadEncoder(encoder, width)
-            object.__setattr__(self, "pair_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder()))
+            object.__setattr__(self, "pair_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder(), obs_size))
         object.__setattr__(self, "fuse", fuse)
-        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder))
-        object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder))
+        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder, obs_size))
+        object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder, obs_size))
         lockstep = cfg.lockstep_rollouts == "on" or (
             cfg.lockstep_rollouts == "auto" and cfg.goal_mode == "trajectory" and not cfg.overlap_rollouts
             and self.env.goal_free_reset
