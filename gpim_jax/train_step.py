@@ -131,11 +131,14 @@ class GPIM:
         if lockstep and not self.env.goal_free_reset:
             raise ConfigError(f"lockstep_rollouts on: env {self.env.name!r} draws s̃_0 given the goal (reset_for_goal)")
         object.__setattr__(self, "lockstep", lockstep)
-        object.__setattr__(
-            self, "disc", Discriminator(
-                cfg.disc, cfg.num_skills, *self.env.disc_feature_bounds, self.env.disc_features, self.env.goal_valid
-            ),
-        )
+        low, high = self.env.disc_feature_bounds
+        features, informative = self.env.disc_features, self.env.goal_valid
+        if cfg.disc.time_input:  # q_φ's view gets the step index t+1 of s_{t+1} as a last entry
+            low, high = tuple(low) + (1.0,), tuple(high) + (float(self.T),)
+            env_features, env_valid = features, informative
+            features = lambda v: jnp.concatenate([env_features(v[..., :-1]), v[..., -1:]], axis=-1)  # noqa: E731
+            informative = lambda v: env_valid(v[..., :-1])  # noqa: E731
+        object.__setattr__(self, "disc", Discriminator(cfg.disc, cfg.num_skills, low, high, features, informative))
 
     # -- shapes ---------------------------------------------------------------------------
     @property
@@ -152,14 +155,27 @@ class GPIM:
         goals = jax.vmap(lambda v: self.env.render_goal(v, self.render_mode))(flat)
         return goals.reshape(views.shape[:-1] + goals.shape[1:])
 
+    def disc_view(self, view, t=None):
+        """What q_φ scores: the view of s_{t+1}, and with ``disc.time_input`` also its step index
+        ``t`` (1..T; ``None``: the views are time-major ``[T, ...]`` and t is their position + 1)."""
+        if not self.config.disc.time_input:
+            return view
+        if t is None:
+            t = jnp.arange(1, view.shape[0] + 1).reshape((-1,) + (1,) * (view.ndim - 2))
+            t = jnp.broadcast_to(t, view.shape[:-1])
+        return jnp.concatenate([view, t[..., None].astype(view.dtype)], axis=-1)
+
     def skill_obs(self, obs, skill) -> Obs:
         return Obs(state=obs, goal=jax.nn.one_hot(skill, self.config.num_skills))
 
     def _mu_item(self):
         o, a, d = self.env.observation_size, self.env.action_size, self.env.view_size
         f = jnp.zeros
-        return {"obs": f((o,)), "skill": jnp.zeros((), jnp.int32), "action": f((a,)),
+        item = {"obs": f((o,)), "skill": jnp.zeros((), jnp.int32), "action": f((a,)),
                 "next_obs": f((o,)), "next_view": f((d,)), "done": f(())}
+        if self.config.disc.time_input:
+            item["t"] = jnp.zeros((), jnp.int32)  # step index of next_obs, 1..T
+        return item
 
     def _theta_item(self):
         item = self._mu_item()
@@ -347,7 +363,7 @@ class GPIM:
     def _items(self, traj: Trajectory, skill):
         T, B = traj.done.shape
         flat = self.flatten
-        return {
+        items = {
             "obs": flat(traj.obs),
             "skill": flat(jnp.broadcast_to(skill[None], (T, B))),
             "action": flat(traj.action),
@@ -355,6 +371,9 @@ class GPIM:
             "next_view": flat(traj.next_view),
             "done": flat(traj.done),
         }
+        if self.config.disc.time_input:
+            items["t"] = flat(jnp.broadcast_to(jnp.arange(1, T + 1, dtype=jnp.int32)[:, None], (T, B)))
+        return items
 
     def theta_items(self, traj: Trajectory, skill, goal_views):
         items = self._items(traj, skill)
@@ -371,7 +390,8 @@ class GPIM:
         return Transition(
             obs=self.skill_obs(b["obs"], b["skill"]),
             action=b["action"],
-            reward=self.disc.reward(disc_params, b["next_view"], b["skill"], explore=True),
+            reward=self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
+                                    explore=True),
             discount=1.0 - b["done"],
             next_obs=Obs(state=b["next_obs"], goal=None),  # same skill
         )
@@ -382,7 +402,7 @@ class GPIM:
         elif self.config.theta_reward == "l2":  # baseline: distance of s̃' to the goal's state
             reward = -self.env.goal_distance(b["next_view"], b["goal_view"])
         else:
-            reward = self.disc.reward(disc_params, b["next_view"], b["skill"])
+            reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"])
         next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None
         return Transition(
             obs=Obs(state=b["obs"], goal=self.render(b["goal_view"])),
@@ -452,7 +472,8 @@ class GPIM:
             k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
             mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
             mu_tr = self.mu_batch(disc.params, mb)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
-            disc, d_m = self.disc.update(disc, mb["next_view"], mb["skill"])  # π_μ's data only
+            # q_φ: one SGD step on π_μ's data only
+            disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"])
             tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
             theta_tr = self.theta_batch(disc.params, tb)  # r̃ = log q_φ(ω|s̃') − log p(ω)
             if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
@@ -471,11 +492,14 @@ class GPIM:
         else:
             (mu, theta, disc), upd_m = jax.lax.scan(update, (state.mu, state.theta, state.disc), keys)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
-        metrics["mu/rollout_reward"] = self.disc.reward(disc.params, mu_traj.next_view, skill[None]).mean()
-        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_traj.next_view, theta_skill[None]).mean()
+        metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
+                                                        skill[None]).mean()
+        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
+                                                           theta_skill[None]).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
         if cfg.disc.ensemble > 1:
-            metrics["disc_disagreement"] = self.disc.disagreement(disc.params, mu_traj.next_view).mean()
+            metrics["disc_disagreement"] = self.disc.disagreement(
+                disc.params, self.disc_view(mu_traj.next_view)).mean()
 
         new_state = GPIMState(
             mu=mu,
