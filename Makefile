@@ -15,8 +15,12 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed
 
+# PY=... on the command line (a python that already has jax and the packages, e.g. CUDA jax on
+# the GPU machine, which has no network): use it as it is and skip the venv
+VENV_DEP := $(if $(filter command line,$(origin PY)),,install)
+
 ## train the CPU default of ENV (default nav2d); RUN_DIR=... to choose the run directory
-train: install
+train: $(VENV_DEP)
 	$(PY) -m gpim_jax train --env $(ENV) $(if $(RUN_DIR),--run-dir $(RUN_DIR)) $(ARGS)
 
 ## the test suite (CPU, jitted, <= 10 min; TEST_WORKERS pytest-xdist processes, 1 = none)
@@ -25,7 +29,7 @@ test: install
 	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900 $(if $(filter-out 1,$(TEST_WORKERS)),-n $(TEST_WORKERS))
 
 ## evaluate RUN_DIR on GOALS (.npy of goal states)
-evaluate: install
+evaluate: $(VENV_DEP)
 	$(PY) -m gpim_jax evaluate --run-dir $(RUN_DIR) --goals $(GOALS)
 
 ## throughput benchmark (benchmarks/gpu.py, one process): GPIM vs brax SAC vs raw stepping; the small version

@@ -201,7 +201,10 @@ class FourRooms(_Grid):
         "eval_every": 25,
         "checkpoint_every": 100,
         "num_eval_goals": 40,
-        "sac": {"hidden": 64, "layers": 1, "batch_size": 128, "alpha": 1.0, "discount": 0.9, "lr": 3e-4},
+        # goal_linear: π_θ's outputs affine in the code, so the held-out 11 gets 10 + 01 − 00
+        # (experiments/results/fourrooms/README.md: sampled-action magenta 0.39 -> 0.64 over 5 seeds)
+        "sac": {"hidden": 64, "layers": 1, "batch_size": 128, "alpha": 1.0, "discount": 0.9, "lr": 3e-4,
+                "goal_linear": True},
         "disc": {"hidden": 64},
     }
 

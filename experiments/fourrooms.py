@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.gridworld import ROOM_CODES, ROOM_COLOURS, ROOMS
+from envs.gridworld import ACTION_NAMES, ROOM_CODES, ROOM_COLOURS, ROOMS
 from gpim_jax.config import preset, with_overrides
 
 RUNS = ("all", "holdout")
@@ -77,6 +77,18 @@ def evaluate_run(run_dir: Path, episodes: int) -> dict:
         res["ends_in"][room] = {r: int((ends == j).sum()) for j, r in enumerate(ROOMS)}
         res["ends_in"][room]["hub"] = int((ends < 0).sum())
     res["episodes_per_room"] = episodes
+    # the greedy π_θ's path for the first goal of each room, and its action logits where that path
+    # ends (what it keeps doing there), to see how a held-out code's episodes fail
+    cells = np.asarray(out["achieved"])
+    res["argmax_path"], res["argmax_end_logits"] = {}, {}
+    for i, room in enumerate(ROOMS):
+        j = int(np.flatnonzero(goal_room == i)[0])
+        res["argmax_path"][room] = cells[j].astype(int).tolist()
+        end_obs = env._obs(jnp.asarray(cells[j, -1], jnp.float32))[None]
+        sac = gpim.theta_sac
+        feat = sac.join(end_obs, sac.encode_goal(state.theta.params["encoder"], gpim.render(goals[j][None])))
+        logits = np.asarray(sac.actor.apply(state.theta.params["actor"], feat))[0]
+        res["argmax_end_logits"][room] = dict(zip(ACTION_NAMES, np.round(logits, 2).tolist()))
     res["mean_success"] = float(success.mean())
 
     # π_μ: where each skill ends (stochastic rollouts from the env's initial states)
@@ -241,7 +253,10 @@ def main() -> None:
         s = results["summary"]["all"]["success"]
         targets["all: every room >= 0.9 (mean over seeds)"] = bool(min(s.values()) >= 0.9)
     if "holdout" in results["summary"]:
-        targets["holdout: magenta >= 0.5 (mean over seeds)"] = bool(results["summary"]["holdout"]["success"]["magenta"] >= 0.5)
+        h = results["summary"]["holdout"]
+        targets["holdout: magenta >= 0.5 (mean over seeds)"] = bool(h["success"]["magenta"] >= 0.5)
+        targets["holdout: magenta >= 0.5 with sampled actions (mean over seeds)"] = bool(
+            h["stochastic_success"]["magenta"] >= 0.5)
     results["targets_met"] = targets
     (out / "results.json").write_text(json.dumps(results, indent=2))
     plot(results, out, out / "fourrooms.png")
