@@ -97,13 +97,14 @@ class ColourShapeNav(GoalEnv):
     DISC_MODES = ("centred", "touch", "touched", "softmax", "nearest")  # what q_φ sees (module docstring)
     # CPU preset (measured best of the configs tried, experiments/results/colour_shape/README.md):
     # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
-    # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here.
+    # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here;
+    # goal-linear networks (0.74 against 0.56 without, session 6).
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 3_840_000,
         "eval_every": 40,
         "disc": {"log_q_floor": -5.0},
-        "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128},
+        "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128, "goal_linear": True},
     }
 
     def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1,

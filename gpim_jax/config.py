@@ -77,12 +77,12 @@ class DiscConfig:
     # components, std ≥ ``density_min_std`` in q_φ's [-1, 1] input units, fitted by SGD beside
     # q_φ). λ = 1: plain DIAYN reward (off). π_θ's reward never includes it.
     density_lambda: float = 1.0
+    density_components: int = 8
+    density_min_std: float = 0.05
     # q_φ also reads the step index of s_{t+1} (1..T, scaled like the view): q_φ(ω|s_{t+1}, t+1).
     # For trajectory goals π_θ is then paid for being where skill ω is *at that step*, which asks
     # it to track g_t in time; without it the reward is the same for ω's states in any order.
     time_input: bool = False
-    density_components: int = 8
-    density_min_std: float = 0.05
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"disc.hidden must be >= 1, got {self.hidden}")
