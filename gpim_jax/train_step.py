@@ -299,8 +299,10 @@ class GPIM:
         goal, ``env.goal_free_reset``). Returns ``(mu_traj, theta_traj, goal_views [T, B, d])``."""
         k_mu, k_theta, k_roll = jax.random.split(key, 3)
         B, T = skill.shape[0], self.T
-        if s0 is None:
-            s0 = (reset_batch(self.env, k_mu, B), reset_batch(self.env, k_theta, B))
+        if s0 is None:  # both batches in one vmapped reset (one copy of the env's reset to compile)
+            keys = jnp.concatenate([jax.random.split(k_mu, B), jax.random.split(k_theta, B)])
+            both = jax.vmap(self.env.reset)(keys)  # = reset_batch(env, k_mu, B) ++ reset_batch(env, k_theta, B)
+            s0 = (jax.tree_util.tree_map(lambda x: x[:B], both), jax.tree_util.tree_map(lambda x: x[B:], both))
         mu_pi = self.mu_policy(mu_params, skill, deterministic)
         step_both = jax.vmap(jax.vmap(self.env.step))  # over [π_μ, π_θ] × B envs
         view = jax.vmap(self.env.goal_view)

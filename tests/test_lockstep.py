@@ -43,6 +43,14 @@ def test_lockstep_equals_sequential_rollouts():
             np.testing.assert_allclose(np.asarray(b), np.asarray(a), atol=1e-5)
     # π_θ starts where it was put, and its first step follows g_0 = Render(s_1)
     np.testing.assert_allclose(np.asarray(th_lock.obs[0]), np.asarray(s_th.obs), atol=1e-6)
+    # its own s_0, s̃_0 ~ p_0 (one reset over both batches) are the two reset_batch calls' states
+    key = jax.random.PRNGKey(6)
+    k_mu, k_theta, _ = jax.random.split(key, 3)
+    s0 = (reset_batch(gpim.env, k_mu, 4), reset_batch(gpim.env, k_theta, 4))
+    own = jax.jit(lambda: gpim.rollout_lockstep(mu_p, skill, th_p, key, deterministic=True))()
+    given = jax.jit(lambda: gpim.rollout_lockstep(mu_p, skill, th_p, key, deterministic=True, s0=s0))()
+    for a, b in zip(jax.tree_util.tree_leaves(own), jax.tree_util.tree_leaves(given)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)  # same keys; batch 8 vs 4
 
 
 def test_train_step_picks_lockstep_only_where_exact():

@@ -1,0 +1,78 @@
+"""Where a GPIM train call's compile time goes (issue 5, P4): lower + compile of its parts.
+
+    python -m benchmarks.compile_profile [--env halfcheetah] [--backend mjx] [--envs 8]
+
+Compiles, each on its own and ahead of time (``jit(...).lower(...).compile()``): the env's reset
+and step vmapped over 2·N envs (lockstep rolls both policies' envs as one batch), one SAC update
+of the env's GPIM config, and the whole train call (one train step); prints seconds per part as
+JSON. The parts overlap (the train call contains the others), so they do not add up; they say
+which parts are expensive to compile. Small networks and update counts by default: the update
+count does not change the program (it is a scan), the widths change it little.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+
+from envs import make_env
+from gpim_jax.config import preset, with_overrides
+from gpim_jax.sac import Obs
+from gpim_jax.train_step import GPIM, init_state, make_train_call
+
+
+def timed_compile(fn, *args) -> dict:
+    t0 = time.perf_counter()
+    lowered = jax.jit(fn).lower(*args)
+    t1 = time.perf_counter()
+    lowered.compile()
+    t2 = time.perf_counter()
+    return {"lower_s": round(t1 - t0, 2), "compile_s": round(t2 - t1, 2), "total_s": round(t2 - t0, 2)}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--env", default="halfcheetah")
+    ap.add_argument("--backend", default="mjx", help="brax backend of a MuJoCo env")
+    ap.add_argument("--envs", type=int, default=8, help="envs per policy")
+    ap.add_argument("--overrides", default="{}", help="JSON overrides of the env preset")
+    args = ap.parse_args(argv)
+    cfg = with_overrides(preset(args.env), {"num_envs": args.envs, "updates_per_step": 2, "steps_per_call": 1,
+                                            "sac": {"hidden": 64, "batch_size": 32}, **json.loads(args.overrides)})
+    kwargs = {"backend": args.backend} if args.env in ("halfcheetah", "swimmer") else {}
+    env = make_env(args.env, **kwargs)
+    gpim = GPIM(cfg, env)
+    n2 = 2 * args.envs
+    keys = jax.random.split(jax.random.PRNGKey(0), n2)
+    out = {"env": args.env, "backend": getattr(env, "backend", None), "envs_per_policy": args.envs,
+           "device": str(jax.devices()[0].device_kind), "jax": jax.__version__}
+    out["reset_2N"] = timed_compile(jax.vmap(env.reset), keys)
+    states = jax.jit(jax.vmap(env.reset))(keys)
+    actions = jnp.zeros((n2, env.action_size))
+    out["step_2N"] = timed_compile(jax.vmap(env.step), states, actions)
+    state = init_state(cfg, env)
+    batch_size = cfg.sac.batch_size
+    obs = Obs(state=jnp.zeros((batch_size, env.observation_size)),
+              goal=jax.nn.one_hot(jnp.zeros((batch_size,), jnp.int32), cfg.num_skills))
+    from gpim_jax.sac import Transition
+
+    tr = Transition(obs=obs, action=jnp.zeros((batch_size, env.action_size)), reward=jnp.zeros(batch_size),
+                    discount=jnp.ones(batch_size), next_obs=obs)
+    out["sac_update_mu"] = timed_compile(gpim.mu_sac.update, state.mu, tr, jax.random.PRNGKey(1))
+    call = make_train_call(cfg, env, 1)
+    t0 = time.perf_counter()
+    lowered = call.lower(state)
+    t1 = time.perf_counter()
+    lowered.compile()
+    t2 = time.perf_counter()
+    out["train_call"] = {"lower_s": round(t1 - t0, 2), "compile_s": round(t2 - t1, 2), "total_s": round(t2 - t0, 2),
+                         "lockstep": gpim.lockstep, "fuse": gpim.fuse}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
