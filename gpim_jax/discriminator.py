@@ -68,7 +68,7 @@ class Discriminator:
 
     def init(self, key) -> DiscState:
         x = jnp.zeros((1, len(self.view_low)), jnp.float32)
-        k_q, k_nu = jax.random.split(key)
+        k_nu = jax.random.fold_in(key, 1)  # q_φ keeps ``key``: its init is the same with or without q_ν
         if self.ensemble == 1:
             params = self.net.init(key, x)
         else:  # member parameters stacked on a leading axis
