@@ -98,7 +98,7 @@ class ColourShapeNav(GoalEnv):
     # CPU preset (measured best of the configs tried, experiments/results/colour_shape/README.md):
     # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
     # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here;
-    # goal-linear networks (seed 0: 0.74 against 0.56 without; seeds 1, 2: 0.44, 0.40; session 6).
+    # goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against 0.56/0.30/0.32 without; session 6).
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 3_840_000,
