@@ -10,6 +10,7 @@ when complete, so an interrupted save never replaces a good checkpoint.
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 from typing import Optional
 
@@ -69,11 +70,44 @@ def save(run_dir: Path, state, step: int) -> None:
     mngr.close()
 
 
+def _arrays(tree) -> Counter:
+    """The (shape, dtype) of every array leaf of a state, an abstract state or orbax metadata."""
+    return Counter((tuple(x.shape), str(x.dtype)) for x in jax.tree_util.tree_leaves(tree))
+
+
+def check_matches(run_dir: Path, abstract_state, step: int) -> None:
+    """Compare the saved arrays' shapes and dtypes (orbax metadata, no array is read) with
+    ``abstract_state``'s; a one-line CheckpointError if they differ. Checking first keeps a
+    mismatch from reaching orbax's restore, which fails inside its background threads."""
+    mngr = ocp.CheckpointManager((Path(run_dir) / "checkpoints").absolute(),
+                                 options=ocp.CheckpointManagerOptions(create=False),
+                                 item_handlers=ocp.StandardCheckpointHandler())
+    try:
+        meta = mngr.item_metadata(step)
+        saved = _arrays(getattr(meta, "tree", meta))
+    except Exception as e:  # unreadable metadata: a corrupt checkpoint
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
+        raise CheckpointError(f"checkpoint {step} in {run_dir} is corrupt or does not match its config: {first}") from None
+    finally:
+        mngr.close()
+    want = _arrays(abstract_state)
+    if saved != want:
+        extra, missing = saved - want, want - saved
+        ex = next(iter(extra), None)
+        ms = next(iter(missing), None)
+        raise CheckpointError(
+            f"checkpoint {step} in {run_dir} does not match its config: {sum(missing.values())} expected "
+            f"arrays not found (e.g. shape {ms[0] if ms else '-'} {ms[1] if ms else ''}), "
+            f"{sum(extra.values())} saved ones unexpected (e.g. {ex[0] if ex else '-'} {ex[1] if ex else ''})"
+        )
+
+
 def restore(run_dir: Path, abstract_state, step: Optional[int] = None):
     """Restore into the structure of ``abstract_state`` (e.g. ``jax.eval_shape`` of init)."""
     step = latest_step(run_dir) if step is None else step
     if step is None:
         raise CheckpointError(f"run directory {run_dir} has no checkpoint (checkpoints/ is empty or missing)")
+    check_matches(run_dir, abstract_state, step)
     mngr = _manager(run_dir, create=False)
     try:
         state = mngr.restore(step, args=ocp.args.StandardRestore(abstract_state))
