@@ -21,7 +21,7 @@ import jax.numpy as jnp
 
 from envs import make_env
 from gpim_jax.config import preset, with_overrides
-from gpim_jax.sac import Obs
+from gpim_jax.sac import Obs, Transition
 from gpim_jax.train_step import GPIM, init_state, make_train_call
 
 
@@ -58,8 +58,6 @@ def main(argv=None) -> None:
     batch_size = cfg.sac.batch_size
     obs = Obs(state=jnp.zeros((batch_size, env.observation_size)),
               goal=jax.nn.one_hot(jnp.zeros((batch_size,), jnp.int32), cfg.num_skills))
-    from gpim_jax.sac import Transition
-
     tr = Transition(obs=obs, action=jnp.zeros((batch_size, env.action_size)), reward=jnp.zeros(batch_size),
                     discount=jnp.ones(batch_size), next_obs=obs)
     out["sac_update_mu"] = timed_compile(gpim.mu_sac.update, state.mu, tr, jax.random.PRNGKey(1))

@@ -31,6 +31,7 @@ def _manager(run_dir: Path, create: bool) -> ocp.CheckpointManager:
     return ocp.CheckpointManager(
         (Path(run_dir) / "checkpoints").absolute(),
         options=ocp.CheckpointManagerOptions(max_to_keep=2, create=create),
+        item_handlers=ocp.StandardCheckpointHandler(),  # also lets item_metadata read the saved tree
     )
 
 
@@ -75,30 +76,18 @@ def _arrays(tree) -> Counter:
     return Counter((tuple(x.shape), str(x.dtype)) for x in jax.tree_util.tree_leaves(tree))
 
 
-def check_matches(run_dir: Path, abstract_state, step: int) -> None:
+def _check_matches(mngr: ocp.CheckpointManager, run_dir: Path, abstract_state, step: int) -> None:
     """Compare the saved arrays' shapes and dtypes (orbax metadata, no array is read) with
     ``abstract_state``'s; a one-line CheckpointError if they differ. Checking first keeps a
     mismatch from reaching orbax's restore, which fails inside its background threads."""
-    mngr = ocp.CheckpointManager((Path(run_dir) / "checkpoints").absolute(),
-                                 options=ocp.CheckpointManagerOptions(create=False),
-                                 item_handlers=ocp.StandardCheckpointHandler())
-    try:
-        meta = mngr.item_metadata(step)
-        saved = _arrays(getattr(meta, "tree", meta))
-    except Exception as e:  # unreadable metadata: a corrupt checkpoint
-        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
-        raise CheckpointError(f"checkpoint {step} in {run_dir} is corrupt or does not match its config: {first}") from None
-    finally:
-        mngr.close()
-    want = _arrays(abstract_state)
+    meta = mngr.item_metadata(step)
+    saved, want = _arrays(getattr(meta, "tree", meta)), _arrays(abstract_state)
     if saved != want:
-        extra, missing = saved - want, want - saved
-        ex = next(iter(extra), None)
-        ms = next(iter(missing), None)
+        missing, extra = want - saved, saved - want
         raise CheckpointError(
             f"checkpoint {step} in {run_dir} does not match its config: {sum(missing.values())} expected "
-            f"arrays not found (e.g. shape {ms[0] if ms else '-'} {ms[1] if ms else ''}), "
-            f"{sum(extra.values())} saved ones unexpected (e.g. {ex[0] if ex else '-'} {ex[1] if ex else ''})"
+            f"arrays (shape, dtype) not saved, e.g. {next(iter(missing), None)}; "
+            f"{sum(extra.values())} saved ones not expected, e.g. {next(iter(extra), None)}"
         )
 
 
@@ -107,10 +96,12 @@ def restore(run_dir: Path, abstract_state, step: Optional[int] = None):
     step = latest_step(run_dir) if step is None else step
     if step is None:
         raise CheckpointError(f"run directory {run_dir} has no checkpoint (checkpoints/ is empty or missing)")
-    check_matches(run_dir, abstract_state, step)
     mngr = _manager(run_dir, create=False)
     try:
+        _check_matches(mngr, run_dir, abstract_state, step)
         state = mngr.restore(step, args=ocp.args.StandardRestore(abstract_state))
+    except CheckpointError:
+        raise
     except Exception as e:  # orbax raises many types for corrupt / mismatched trees
         first = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
         raise CheckpointError(
