@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import jax
@@ -49,7 +50,8 @@ def main(argv=None) -> None:
     n2 = 2 * args.envs
     keys = jax.random.split(jax.random.PRNGKey(0), n2)
     out = {"env": args.env, "backend": getattr(env, "backend", None), "envs_per_policy": args.envs,
-           "device": str(jax.devices()[0].device_kind), "jax": jax.__version__}
+           "device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
+           "xla_flags": os.environ.get("XLA_FLAGS", ""), "overrides": json.loads(args.overrides)}
     out["reset_2N"] = timed_compile(jax.vmap(env.reset), keys)
     states = jax.jit(jax.vmap(env.reset))(keys)
     actions = jnp.zeros((n2, env.action_size))

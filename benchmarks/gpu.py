@@ -147,6 +147,7 @@ def device_info() -> dict:
         except Exception:  # noqa: BLE001 - version strings are informative only
             info[mod] = None
     info["compilation_cache_dir"] = jax.config.jax_compilation_cache_dir
+    info["xla_flags"] = os.environ.get("XLA_FLAGS", "")
     return info
 
 
