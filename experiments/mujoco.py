@@ -6,6 +6,8 @@ scale — on 50 goal trajectories that π_μ (deterministic, random skills) rend
 
 * GPIM's π_θ (deterministic),
 * a random policy (uniform actions),
+* ``skill_oracle``: π_μ re-run with each goal's own skill from a fresh s_0 (what bounds a π_θ
+  that is rewarded per skill: the spread of one skill's rollouts),
 * with ``--l2``: π_θ of a second run, identical but rewarded by plain L2 distance on states
   (``theta_reward="l2"``, the paper's *L2 Distance* baseline; it reads the goal's state).
 
@@ -39,12 +41,32 @@ N_GOALS = 50
 GOAL_SEED = 2024
 
 
+def goal_skills(gpim, n: int = N_GOALS, seed: int = GOAL_SEED):
+    """The skills of :func:`pi_mu_goals`' goals and the key of their rollouts."""
+    k_skill, k_roll = jax.random.split(jax.random.PRNGKey(seed))
+    return jax.random.randint(k_skill, (n,), 0, gpim.config.num_skills), k_roll
+
+
+def pi_mu_views(gpim, state, skill, key) -> np.ndarray:
+    """``[n, T, d]``: the views s_1..s_T of π_μ's deterministic rollouts of ``skill`` [n]."""
+    traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=True))(state.mu.params, key)
+    return np.asarray(jnp.swapaxes(traj.next_view, 0, 1))
+
+
 def pi_mu_goals(gpim, state, n: int = N_GOALS, seed: int = GOAL_SEED) -> np.ndarray:
     """``[n, T, d]``: the views s_1..s_T of π_μ's deterministic rollouts for random skills."""
-    k_skill, k_roll = jax.random.split(jax.random.PRNGKey(seed))
-    skill = jax.random.randint(k_skill, (n,), 0, gpim.config.num_skills)
-    traj = jax.jit(lambda p, k: gpim.rollout_mu(p, skill, k, deterministic=True))(state.mu.params, k_roll)
-    return np.asarray(jnp.swapaxes(traj.next_view, 0, 1))
+    return pi_mu_views(gpim, state, *goal_skills(gpim, n, seed))
+
+
+def skill_oracle_distance(gpim, state, goals: np.ndarray, seed: int = GOAL_SEED + 3) -> np.ndarray:
+    """Metric II per goal of π_μ itself, given each goal's own skill, from fresh s_0 ~ p_0.
+
+    GPIM's π_θ is rewarded by q_φ(ω|s̃), which names the skill and not the goal's particular
+    trajectory, so this is what a π_θ that recognises the skill and imitates it perfectly would
+    score: the spread of a skill's own deterministic rollouts over initial states."""
+    skill, _ = goal_skills(gpim, goals.shape[0])
+    again = pi_mu_views(gpim, state, skill, jax.random.PRNGKey(seed))
+    return np.asarray(gpim.env.goal_distance(jnp.asarray(again), jnp.asarray(goals)).mean(-1))
 
 
 def random_policy_distance(gpim, goals: np.ndarray, seed: int = GOAL_SEED + 1) -> np.ndarray:
@@ -176,7 +198,7 @@ def main(argv=None) -> None:
     np.save(out / "goals.npy", goals)
     d_theta, achieved = theta_distance(gpim, state, goals)
     d_rand = random_policy_distance(gpim, goals)
-    figures = {"gpim": d_theta, "random": d_rand}
+    figures = {"gpim": d_theta, "random": d_rand, "skill_oracle": skill_oracle_distance(gpim, state, goals)}
     if args.l2:
         g2, s2 = load_run(out / "l2")
         figures["l2"] = theta_distance(g2, s2, goals)[0]
