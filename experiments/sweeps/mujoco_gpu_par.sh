@@ -16,6 +16,6 @@ wait
 echo "both trainings: $(( $(date +%s)-s )) s"
 for r in gpim l2; do grep -v -i "warn\|warp" $OUT/$E/$r.log | tail -n 3; done
 unset XLA_PYTHON_CLIENT_MEM_FRACTION
-python3 -m experiments.mujoco --env $E --out $OUT/$E --no-html --l2 --eval-only --overrides "{\"total_env_steps\": $N}" 2>&1 | grep -v -i "warn\|warp" | tail -n 8
+python3 -m experiments.mujoco --env $E --out $OUT/$E --no-html --l2 --eval-only --overrides "{\"total_env_steps\": $N}" 2>&1 | grep -v -i "warn\|warp" | tail -n 12
 echo "total: $(( $(date +%s)-s )) s"
 rm -rf $OUT/$E/*/checkpoints/*/ 2>/dev/null; ls $OUT/$E
