@@ -58,14 +58,15 @@ def pi_mu_goals(gpim, state, n: int = N_GOALS, seed: int = GOAL_SEED) -> np.ndar
     return pi_mu_views(gpim, state, *goal_skills(gpim, n, seed))
 
 
-def skill_oracle_distance(gpim, state, goals: np.ndarray, seed: int = GOAL_SEED + 3) -> np.ndarray:
+def skill_oracle_distance(gpim, state, goals: np.ndarray, seed: int = GOAL_SEED + 3, key=None) -> np.ndarray:
     """Metric II per goal of π_μ itself, given each goal's own skill, from fresh s_0 ~ p_0.
 
     GPIM's π_θ is rewarded by q_φ(ω|s̃), which names the skill and not the goal's particular
     trajectory, so this is what a π_θ that recognises the skill and imitates it perfectly would
-    score: the spread of a skill's own deterministic rollouts over initial states."""
+    score: the spread of a skill's own deterministic rollouts over initial states. ``key``
+    (default ``PRNGKey(seed)``) draws those s_0; the goals' own key gives 0."""
     skill, _ = goal_skills(gpim, goals.shape[0])
-    again = pi_mu_views(gpim, state, skill, jax.random.PRNGKey(seed))
+    again = pi_mu_views(gpim, state, skill, jax.random.PRNGKey(seed) if key is None else key)
     return np.asarray(gpim.env.goal_distance(jnp.asarray(again), jnp.asarray(goals)).mean(-1))
 
 

@@ -56,3 +56,18 @@ def test_a_train_step_with_time_input_stores_t_and_is_finite():
     assert all(np.isfinite(float(v)) for v in m.values())
     t = np.asarray(state.mu_buffer.data["t"][: int(state.mu_buffer.size)])
     assert t.min() == 1 and t.max() == make_env("nav2d").episode_length
+
+
+def test_skill_oracle_is_zero_on_its_own_rollouts_and_positive_from_fresh_starts():
+    """experiments.mujoco's skill_oracle row: π_μ re-run with each goal's skill. From the goals'
+    own initial states it reproduces them exactly (0); from fresh s_0 (start noise) it does not."""
+    from experiments.mujoco import goal_skills, pi_mu_views, skill_oracle_distance
+
+    g = gpim_for(False)
+    state = init_state(g.config, g.env)
+    skill, key = goal_skills(g, 8)
+    goals = pi_mu_views(g, state, skill, key)
+    assert goals.shape == (8, g.T, 2)
+    np.testing.assert_allclose(skill_oracle_distance(g, state, goals, key=key), 0.0, atol=1e-6)
+    fresh = skill_oracle_distance(g, state, goals)
+    assert fresh.shape == (8,) and float(fresh.min()) > 0.0
