@@ -225,8 +225,14 @@ class HalfCheetah(BraxGoalEnv):
     view_names = ("torso x", "torso z")
     view_low = (-5.0, -0.5)
     view_high = (15.0, 2.0)
-    preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}}
-    gpu_preset = _MUJOCO_GPU_PRESET
+    # CPU preset: log q_φ floored at −5 (π_θ's reward and targets stay bounded once q_φ is sure).
+    # Measured, paired, `python -m experiments.mujoco --env halfcheetah --out RUN [--overrides ...]`
+    # on this CPU (session 7): metric II / random 1.16 → 0.72 (seed 0) and 0.90 → 0.68 (seed 1),
+    # GPIM / skill_oracle 2.6–2.8 → 1.4–1.6 (experiments/results/halfcheetah/cpu_s7_floor/).
+    # The GPU preset keeps the config its figures were measured with (no floor) until the floor
+    # is measured there: `--disc.log-q-floor -5`.
+    preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}, "disc": {**_MUJOCO_PRESET["disc"], "log_q_floor": -5.0}}
+    gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "log_q_floor": None}}
 
     def goal_view(self, state: State) -> jax.Array:
         pos = state.pipeline_state.x.pos[0]  # torso xyz

@@ -85,6 +85,11 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     assert gpu.num_envs >= 256 > cpu.num_envs and gpu.total_env_steps > cpu.total_env_steps
     assert preset("nav2d", accelerator=True) == preset("nav2d", accelerator=False)  # no GPU preset there
     assert preset("halfcheetah") == cpu  # this test runs on CPU
+    # the CPU preset floors log q_φ; the GPU preset keeps its measured config (no floor); the
+    # swimmer's floor was measured to change nothing and is not set
+    assert cpu.disc.log_q_floor == -5.0 and gpu.disc.log_q_floor is None
+    assert gpu.disc.lr == cpu.disc.lr and gpu.disc.hidden == cpu.disc.hidden == 256
+    assert preset("swimmer", accelerator=False).disc.log_q_floor is None
 
 
 def test_overlapped_rollouts_follow_the_previous_steps_goals():
