@@ -227,8 +227,9 @@ class HalfCheetah(BraxGoalEnv):
     view_high = (15.0, 2.0)
     # CPU preset: log q_φ floored at −5 (π_θ's reward and targets stay bounded once q_φ is sure).
     # Measured, paired, `python -m experiments.mujoco --env halfcheetah --out RUN [--overrides ...]`
-    # on this CPU (session 7): metric II / random 1.16 → 0.72 (seed 0) and 0.90 → 0.68 (seed 1),
-    # GPIM / skill_oracle 2.6–2.8 → 1.4–1.6 (experiments/results/halfcheetah/cpu_s7_floor/).
+    # on this CPU (session 7): metric II / random 1.16 → 0.72, 0.90 → 0.68, 0.77 → 0.97 on seeds
+    # 0, 1, 2 (mean 0.94 → 0.79; below random on every seed only with the floor), so a weak gain
+    # (experiments/results/halfcheetah/cpu_s7_floor/).
     # The GPU preset keeps the config its figures were measured with (no floor) until the floor
     # is measured there: `--disc.log-q-floor -5`.
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}, "disc": {**_MUJOCO_PRESET["disc"], "log_q_floor": -5.0}}
