@@ -42,7 +42,7 @@ GOAL_SEED = 2024
 
 
 def goal_skills(gpim, n: int = N_GOALS, seed: int = GOAL_SEED):
-    """The skills of :func:`pi_mu_goals`' goals and the key of their rollouts."""
+    """``(skill [n], key)``: the 50 goals' random skills and the key of their π_μ rollouts."""
     k_skill, k_roll = jax.random.split(jax.random.PRNGKey(seed))
     return jax.random.randint(k_skill, (n,), 0, gpim.config.num_skills), k_roll
 
@@ -53,20 +53,15 @@ def pi_mu_views(gpim, state, skill, key) -> np.ndarray:
     return np.asarray(jnp.swapaxes(traj.next_view, 0, 1))
 
 
-def pi_mu_goals(gpim, state, n: int = N_GOALS, seed: int = GOAL_SEED) -> np.ndarray:
-    """``[n, T, d]``: the views s_1..s_T of π_μ's deterministic rollouts for random skills."""
-    return pi_mu_views(gpim, state, *goal_skills(gpim, n, seed))
-
-
-def skill_oracle_distance(gpim, state, goals: np.ndarray, seed: int = GOAL_SEED + 3, key=None) -> np.ndarray:
-    """Metric II per goal of π_μ itself, given each goal's own skill, from fresh s_0 ~ p_0.
+def skill_oracle_distance(gpim, state, goals: np.ndarray, skill, key=None) -> np.ndarray:
+    """Metric II per goal of π_μ itself, given each goal's own ``skill`` [n], from fresh s_0 ~ p_0.
 
     GPIM's π_θ is rewarded by q_φ(ω|s̃), which names the skill and not the goal's particular
     trajectory, so this is what a π_θ that recognises the skill and imitates it perfectly would
     score: the spread of a skill's own deterministic rollouts over initial states. ``key``
-    (default ``PRNGKey(seed)``) draws those s_0; the goals' own key gives 0."""
-    skill, _ = goal_skills(gpim, goals.shape[0])
-    again = pi_mu_views(gpim, state, skill, jax.random.PRNGKey(seed) if key is None else key)
+    (default ``PRNGKey(GOAL_SEED + 3)``) draws those s_0; the goals' own key gives 0."""
+    key = jax.random.PRNGKey(GOAL_SEED + 3) if key is None else key
+    again = pi_mu_views(gpim, state, skill, key)
     return np.asarray(gpim.env.goal_distance(jnp.asarray(again), jnp.asarray(goals)).mean(-1))
 
 
@@ -195,11 +190,12 @@ def main(argv=None) -> None:
         result["runs"][name] = {"train_summary": summary, "command_wall_s": round(time.time() - t0, 1)}
 
     gpim, state = load_run(out / "gpim")
-    goals = pi_mu_goals(gpim, state)
+    skill, goal_key = goal_skills(gpim)
+    goals = pi_mu_views(gpim, state, skill, goal_key)
     np.save(out / "goals.npy", goals)
     d_theta, achieved = theta_distance(gpim, state, goals)
     d_rand = random_policy_distance(gpim, goals)
-    figures = {"gpim": d_theta, "random": d_rand, "skill_oracle": skill_oracle_distance(gpim, state, goals)}
+    figures = {"gpim": d_theta, "random": d_rand, "skill_oracle": skill_oracle_distance(gpim, state, goals, skill)}
     if args.l2:
         g2, s2 = load_run(out / "l2")
         figures["l2"] = theta_distance(g2, s2, goals)[0]

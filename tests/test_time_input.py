@@ -68,6 +68,9 @@ def test_skill_oracle_is_zero_on_its_own_rollouts_and_positive_from_fresh_starts
     skill, key = goal_skills(g, 8)
     goals = pi_mu_views(g, state, skill, key)
     assert goals.shape == (8, g.T, 2)
-    np.testing.assert_allclose(skill_oracle_distance(g, state, goals, key=key), 0.0, atol=1e-6)
-    fresh = skill_oracle_distance(g, state, goals)
+    np.testing.assert_allclose(skill_oracle_distance(g, state, goals, skill, key=key), 0.0, atol=1e-6)
+    fresh = skill_oracle_distance(g, state, goals, skill)
     assert fresh.shape == (8,) and float(fresh.min()) > 0.0
+    # other skills from the goals' own starts do not reproduce them: the row really uses ω
+    wrong = skill_oracle_distance(g, state, goals, (skill + 1) % g.config.num_skills, key=key)
+    assert float(wrong.min()) > 0.0
