@@ -25,6 +25,10 @@ Optional parts, with defaults that fit position goals:
   colour-shape combination) that training can leave out and evaluation can target;
 * ``eval_tasks(key, n, goal_set)``: initial states and goal views for evaluation (default: fresh
   resets and ``sample_goal_views``).
+* ``object_slots`` / ``goal_object_mask(render_mode)``: where the observation lists objects
+  (``(start, count, offset_dim, feature_dim)``: ``count`` objects from ``start`` on, each its
+  offset from the agent then its features), and which goal features may match which object
+  features, for ``sac.object_attention`` (default: no slots; every pair may match).
 """
 
 from __future__ import annotations
@@ -87,8 +91,18 @@ class GoalEnv(Env):
     goal_sets: tuple = ()  # names accepted by in_goal_set / eval_tasks
     has_success: bool = False  # True where success() is defined
     preset: dict = {}  # overrides of GPIMConfig for this env's CPU default (nested dicts for sac, ...)
+    # (start, count, offset_dim, feature_dim) of the objects in the observation, for
+    # sac.object_attention; None: the env lists no objects
+    object_slots: Optional[tuple] = None
 
     # -- the goal contract ----------------------------------------------------------------
+    def goal_object_mask(self, render_mode: str) -> Optional[tuple]:
+        """``[G][F]`` 0/1 tuples: which features of a ``render_mode`` goal (as the identity
+        encoder gives them) may interact with which object features of ``object_slots`` in
+        sac.object_attention. None: all of them."""
+        del render_mode
+        return None
+
     def goal_view(self, state: State) -> jax.Array:
         raise NotImplementedError
 

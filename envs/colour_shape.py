@@ -99,6 +99,7 @@ class ColourShapeNav(GoalEnv):
     # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
     # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here;
     # goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against 0.56/0.30/0.32 without; session 6).
+    # sac.object_attention instead (session 8): 0.38, and 0.04 on held-out blue-circle goals (0.16 here).
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 3_840_000,
@@ -106,6 +107,19 @@ class ColourShapeNav(GoalEnv):
         "disc": {"log_q_floor": -5.0},
         "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128, "goal_linear": True},
     }
+
+    # sac.object_attention: the per-object block of the observation (after the agent's position
+    # and the per-combination slots), each object's offset (2) then colour and shape one-hots (4)
+    object_slots = (2 + NUM_COMBOS * 3, NUM_OBJECTS, 2, len(COLOURS) + len(SHAPES))
+
+    def goal_object_mask(self, render_mode: str):
+        """Code goals: goal colour dims match only object colour dims, goal shape dims only object
+        shape dims (the score is a colour term plus a shape term). Image goals: no mask."""
+        if render_mode != "code":
+            return None
+        nc = len(COLOURS)
+        n = nc + len(SHAPES)
+        return tuple(tuple(float((i < nc) == (j < nc)) for j in range(n)) for i in range(n))
 
     def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1,
                  stop_at_object: bool = True, touch_radius: float = 0.5, disc_mode: str = "touched"):

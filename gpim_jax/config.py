@@ -37,6 +37,19 @@ class SACConfig:
     # one head per skill; for π_θ a goal that is an affine combination of trained goals (a held-out
     # code such as 11 = 10 + 01 − 00) gets the same combination of their outputs.
     goal_linear: bool = False
+    # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
+    # the goal features enter the actor and critics only through a softmax attention over the
+    # objects of the state, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n on each object's features f_n
+    # (colour, shape), and the attended object's offset goes into a state MLP. With the env's
+    # block mask (goal colour ↔ object colour, goal shape ↔ object shape) the score is a colour
+    # term plus a shape term, learnt from different goals, so a held-out combination attends the
+    # object matching both. For π_μ each one-hot skill gets its own object preference.
+    object_attention: bool = False
+    # With object_attention and continuous actions as wide as the object offsets (colour_shape):
+    # the actor's mean gets c · (the attended object's offset), c a learnt scalar starting here
+    # (0: off). Every skill then starts by moving toward the object it prefers, instead of all
+    # skills starting as the same random walk (measured without it: q_φ at chance for ~0.8M steps).
+    attention_toward: float = 0.0
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
@@ -46,6 +59,10 @@ class SACConfig:
         _check(0.0 < self.tau <= 1.0, f"sac.tau must be in (0, 1], got {self.tau}")
         _check(self.alpha > 0, f"sac.alpha must be > 0, got {self.alpha}")
         _check(self.batch_size >= 1, f"sac.batch_size must be >= 1, got {self.batch_size}")
+        _check(not (self.goal_linear and self.object_attention),
+               "sac.goal_linear and sac.object_attention exclude each other (set one)")
+        _check(self.attention_toward == 0 or self.object_attention,
+               "sac.attention_toward needs sac.object_attention")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -48,6 +48,66 @@ class GoalLinear(nn.Module):
         return jnp.einsum("...j,...jo->...o", g, w)
 
 
+def attend_objects(goal, offsets, feats, A, b, mask=None):
+    """Goal-conditioned attention over object slots: ``goal [..., G]``, ``offsets [..., N, D]``,
+    ``feats [..., N, F]``, ``A [G, F]``, ``b [F]``, ``mask [G, F]`` (None: all ones).
+    score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n, w = softmax_n(score), pooled = Σ_n w_n offset_n.
+    Returns ``(pooled [..., D], w [..., N], score [..., N])``."""
+    if mask is not None:
+        A = A * jnp.asarray(mask, A.dtype)
+    score = jnp.einsum("...g,gf,...nf->...n", goal, A, feats) + feats @ b
+    w = jax.nn.softmax(score, axis=-1)
+    pooled = jnp.einsum("...n,...nd->...d", w, offsets)
+    return pooled, w, score
+
+
+class ObjectAttention(nn.Module):
+    """An output that reads the goal only through an attention over the objects of the state.
+
+    ``features`` = state ++ goal features (the first ``split`` entries are the state). The env
+    declares its object slots in the state, ``slots = (start, count, offset_dim, feature_dim)``:
+    ``count`` objects from ``start`` on, each its offset from the agent then its features (e.g.
+    colour and shape one-hots). The goal scores every object, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n
+    (A ~ N(0, 1) at init, so that different one-hot skills start with different preferences; b = 0),
+    and the softmax-weighted offset pooled = Σ_n w_n offset_n goes, with the state outside the
+    object block (and ``extra``, e.g. a critic's action), into an MLP. The object block itself is
+    left out of the trunk, so the output does not depend on the order of the objects. ``mask``
+    (``[G, F]`` of 0/1, None = all ones) says which goal features may match which object
+    features: with colour↔colour and shape↔shape blocks, the score is a sum of a colour term and a
+    shape term, so a held-out colour-shape code attends the object that matches both."""
+
+    hidden: Sequence[int]
+    out: int
+    split: int
+    slots: tuple
+    mask: Optional[tuple] = None
+    return_pooled: bool = False  # also return the pooled offset: ``(out, pooled)``
+
+    @nn.compact
+    def __call__(self, features, extra=None):
+        state, goal = features[..., : self.split], features[..., self.split:]
+        start, count, od, fd = self.slots
+        end = start + count * (od + fd)
+        objs = state[..., start:end].reshape(state.shape[:-1] + (count, od + fd))
+        offsets, feats = objs[..., :od], objs[..., od:]
+        A = self.param("A", nn.initializers.normal(1.0), (goal.shape[-1], fd))
+        b = self.param("b", nn.initializers.zeros, (fd,))
+        pooled, _, _ = attend_objects(goal, offsets, feats, A, b, self.mask)
+        parts = [state[..., :start], state[..., end:], pooled]
+        if extra is not None:
+            parts.append(extra)
+        out = MLP(self.hidden, out=self.out)(jnp.concatenate(parts, axis=-1))
+        return (out, pooled) if self.return_pooled else out
+
+
+def goal_head(hidden, out, split, slots, mask):
+    """The goal-structured output module of the actor and critics: :class:`ObjectAttention`
+    where ``slots`` is given, else :class:`GoalLinear`."""
+    if slots is not None:
+        return ObjectAttention(hidden, out, split, slots, mask)
+    return GoalLinear(hidden, out, split)
+
+
 class TanhGaussianActor(nn.Module):
     """π(a|features): a diagonal Gaussian squashed by tanh into [-1, 1]^A. With ``split`` (the
     state's width), its outputs are affine in the goal features (:class:`GoalLinear`)."""
@@ -55,11 +115,22 @@ class TanhGaussianActor(nn.Module):
     hidden: Sequence[int]
     action_size: int
     split: Optional[int] = None
+    slots: Optional[tuple] = None  # with split: ObjectAttention over these object slots
+    mask: Optional[tuple] = None
+    # with slots: the mean gets c · (the attended object's offset), c a learnt scalar starting at
+    # this value (0: none): "move toward the attended object" as the initial behaviour
+    toward: float = 0.0
 
     @nn.compact
     def __call__(self, features):
+        if self.split is not None and self.slots is not None and self.toward:
+            out, pooled = ObjectAttention(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask,
+                                          return_pooled=True)(features)
+            c = self.param("toward", nn.initializers.constant(self.toward), ())
+            mean, log_std = out[..., : self.action_size] + c * pooled, out[..., self.action_size:]
+            return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         if self.split is not None:
-            out = GoalLinear(self.hidden, 2 * self.action_size, self.split)(features)
+            out = goal_head(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask)(features)
             mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         h = MLP(self.hidden)(features)
@@ -78,11 +149,13 @@ class TwinCritic(nn.Module):
 
     hidden: Sequence[int]
     split: Optional[int] = None  # see GoalLinear
+    slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
+    mask: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features, action):
         if self.split is not None:
-            head = lambda: GoalLinear(self.hidden, 1, self.split)(features, action)[..., 0]  # noqa: E731
+            head = lambda: goal_head(self.hidden, 1, self.split, self.slots, self.mask)(features, action)[..., 0]  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         x = jnp.concatenate([features, action], axis=-1)
         q1 = MLP(self.hidden, out=1)(x)[..., 0]
@@ -96,11 +169,13 @@ class CategoricalActor(nn.Module):
     hidden: Sequence[int]
     num_actions: int
     split: Optional[int] = None  # see GoalLinear
+    slots: Optional[tuple] = None  # see ObjectAttention
+    mask: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            return GoalLinear(self.hidden, self.num_actions, self.split)(features)
+            return goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask)(features)
         return MLP(self.hidden, out=self.num_actions)(features)
 
 
@@ -110,11 +185,13 @@ class TwinDiscreteCritic(nn.Module):
     hidden: Sequence[int]
     num_actions: int
     split: Optional[int] = None  # see GoalLinear
+    slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
+    mask: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            head = lambda: GoalLinear(self.hidden, self.num_actions, self.split)(features)  # noqa: E731
+            head = lambda: goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask)(features)  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         q1 = MLP(self.hidden, out=self.num_actions)(features)
         q2 = MLP(self.hidden, out=self.num_actions)(features)

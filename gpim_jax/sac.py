@@ -66,25 +66,50 @@ class SAC:
     config: SACConfig
     action_size: int
     encoder: nn.Module = IdentityEncoder()
-    state_size: Optional[int] = None  # the observation's width; needed by ``config.goal_linear``
+    state_size: Optional[int] = None  # the observation's width; needed by goal_linear / object_attention
+    # ``config.object_attention``: the env's object slots (start, count, offset_dim, feature_dim)
+    # and the goal-feature × object-feature mask ([G][F] of 0/1, None = all ones); see
+    # networks.ObjectAttention. Hashable tuples, so that SAC stays a static argument.
+    object_slots: Optional[tuple] = None
+    goal_mask: Optional[tuple] = None
 
     # -- networks -------------------------------------------------------------------------
     @property
     def split(self) -> Optional[int]:
-        """Where the goal features start in the networks' input, with ``goal_linear`` (else None)."""
-        if not self.config.goal_linear:
+        """Where the goal features start in the networks' input, with ``goal_linear`` or
+        ``object_attention`` (else None)."""
+        if not (self.config.goal_linear or self.config.object_attention):
             return None
+        flag = "goal_linear" if self.config.goal_linear else "object_attention"
         if self.state_size is None:
-            raise ValueError("SAC with sac.goal_linear needs state_size (the observation's width)")
+            raise ValueError(f"SAC with sac.{flag} needs state_size (the observation's width)")
         return self.state_size
 
     @property
+    def slots(self) -> Optional[tuple]:
+        """The object slots of ``object_attention`` (else None)."""
+        if not self.config.object_attention:
+            return None
+        if self.object_slots is None:
+            raise ValueError("SAC with sac.object_attention needs object_slots (the env's object layout)")
+        return tuple(self.object_slots)
+
+    @property
+    def net_kwargs(self) -> dict:
+        return {"split": self.split, "slots": self.slots, "mask": self.goal_mask if self.slots else None}
+
+    @property
     def actor(self) -> TanhGaussianActor:
-        return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size, self.split)
+        toward = self.config.attention_toward if self.slots else 0.0
+        if toward and self.slots[2] != self.action_size:
+            raise ValueError(f"sac.attention_toward needs object offsets as wide as the actions "
+                             f"({self.slots[2]} != {self.action_size})")
+        return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size, **self.net_kwargs,
+                                 toward=toward)
 
     @property
     def critic(self) -> TwinCritic:
-        return TwinCritic((self.config.hidden,) * self.config.layers, self.split)
+        return TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
 
     @property
     def optimizer(self) -> optax.GradientTransformation:
@@ -243,11 +268,11 @@ class DiscreteSAC(SAC):
 
     @property
     def actor(self) -> CategoricalActor:
-        return CategoricalActor((self.config.hidden,) * self.config.layers, self.action_size, self.split)
+        return CategoricalActor((self.config.hidden,) * self.config.layers, self.action_size, **self.net_kwargs)
 
     @property
     def critic(self) -> TwinDiscreteCritic:
-        return TwinDiscreteCritic((self.config.hidden,) * self.config.layers, self.action_size, self.split)
+        return TwinDiscreteCritic((self.config.hidden,) * self.config.layers, self.action_size, **self.net_kwargs)
 
     @property
     def target_entropy(self) -> float:

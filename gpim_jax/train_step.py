@@ -112,18 +112,47 @@ class GPIM:
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
         obs_size = int(self.env.observation_size)
         mu_encoder, encoder = IdentityEncoder(), make_goal_encoder(cfg, self.env, mode)
-        fusable = not self.env.discrete_actions and isinstance(encoder, IdentityEncoder)
+        attention = cfg.sac.object_attention
+        fusable = not self.env.discrete_actions and isinstance(encoder, IdentityEncoder) and not attention
         if cfg.fuse_updates == "on" and not fusable:
-            raise ConfigError("fuse_updates on needs continuous actions and vector goals read as they are "
-                              f"(encoder identity); got {type(encoder).__name__} on {self.env.name!r}")
+            raise ConfigError("fuse_updates on needs continuous actions, vector goals read as they are "
+                              f"(encoder identity) and no sac.object_attention; got {type(encoder).__name__}"
+                              f" on {self.env.name!r}")
+        slots, theta_mask = None, None
+        if attention:
+            slots = self.env.object_slots
+            if slots is None:
+                raise ConfigError(f"sac.object_attention needs an env with object_slots; {self.env.name!r} has none")
+            slots = tuple(int(x) for x in slots)
+            start, count, od, fd = slots
+            if start < 0 or count < 1 or start + count * (od + fd) > obs_size:
+                raise ConfigError(f"env {self.env.name!r}: object_slots {slots} do not fit its {obs_size}-wide observation")
+            if cfg.sac.attention_toward and (self.env.discrete_actions or od != self.env.action_size):
+                raise ConfigError(f"sac.attention_toward needs continuous actions as wide as the object offsets "
+                                  f"({od}); {self.env.name!r} has {self.env.action_size}"
+                                  f"{' discrete' if self.env.discrete_actions else ''}")
+            if isinstance(encoder, IdentityEncoder):  # π_θ reads the goal as it is: the env's mask applies
+                theta_mask = self.env.goal_object_mask(mode)
+            if theta_mask is not None:
+                theta_mask = tuple(tuple(float(v) for v in row) for row in theta_mask)
+                width = int(np.prod(self.goal_spec.shape))
+                cols = sorted({len(r) for r in theta_mask})
+                if len(theta_mask) != width or cols != [fd]:
+                    raise ConfigError(f"env {self.env.name!r}: goal_object_mask({mode!r}) must be [{width}, {fd}] "
+                                      f"(goal width, object feature width), got [{len(theta_mask)}, "
+                                      f"{'/'.join(map(str, cols))}]")
         fuse = fusable and cfg.fuse_updates != "off"
         if fuse:  # one network shape for both: goal features zero-padded to one width
             width = max(cfg.num_skills, int(np.prod(self.goal_spec.shape)))
             mu_encoder, encoder = PadEncoder(mu_encoder, width), PadEncoder(encoder, width)
             object.__setattr__(self, "pair_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder(), obs_size))
         object.__setattr__(self, "fuse", fuse)
-        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder, obs_size))
-        object.__setattr__(self, "theta_sac", sac_cls(cfg.sac, self.env.action_size, encoder, obs_size))
+        # π_μ's goal features are the one-hot skill (width K): no mask, each skill its own preferences
+        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder, obs_size,
+                                                     object_slots=slots))
+        object.__setattr__(self, "theta_sac",
+                           sac_cls(cfg.sac, self.env.action_size, encoder, obs_size,
+                                   object_slots=slots, goal_mask=theta_mask))
         lockstep = cfg.lockstep_rollouts == "on" or (
             cfg.lockstep_rollouts == "auto" and cfg.goal_mode == "trajectory" and not cfg.overlap_rollouts
             and self.env.goal_free_reset

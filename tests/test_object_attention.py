@@ -1,0 +1,193 @@
+"""sac.object_attention: the goal enters the actor and critics only through an attention over the
+env's object slots (networks.ObjectAttention)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs import env_from_config, make_env
+from envs.colour_shape import ColourShapeNav, combo_index
+from gpim_jax.config import ConfigError, SACConfig, preset, with_overrides
+from gpim_jax.networks import attend_objects
+from gpim_jax.sac import SAC, DiscreteSAC, Obs
+from gpim_jax.train_step import GPIM
+
+ON = {"sac": {"goal_linear": False, "object_attention": True}}
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env("colour_shape")
+
+
+def _obs(env, names, pos, agent=(5.0, 5.0)):
+    combos = jnp.array([combo_index(*n.split("_")) for n in names], jnp.int32)
+    return env.state_from_layout(jnp.asarray(agent, jnp.float32), combos, jnp.asarray(pos, jnp.float32)).obs
+
+
+def _code(colour, shape):  # the goal features π_θ gets: one-hot colour ++ shape, rescaled to [-1, 1]
+    g = np.zeros(4, np.float32)
+    g[["red", "blue"].index(colour)] = 1.0
+    g[2 + ["circle", "square"].index(shape)] = 1.0
+    return jnp.asarray(2.0 * g - 1.0)
+
+
+def _permute_objects(env, obs, perm):
+    start, count, od, fd = env.object_slots
+    end = start + count * (od + fd)
+    block = obs[..., start:end].reshape(obs.shape[:-1] + (count, od + fd))[..., perm, :]
+    return obs.at[..., start:end].set(block.reshape(obs.shape[:-1] + (-1,)))
+
+
+def test_env_declares_its_object_slots_and_block_mask(env):
+    start, count, od, fd = env.object_slots
+    assert (start, count, od, fd) == (14, 3, 2, 4) and start + count * (od + fd) == env.observation_size
+    names, pos = ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]
+    obs = np.asarray(_obs(env, names, pos, agent=(5.0, 5.0)))
+    objs = obs[start:].reshape(count, od + fd)
+    np.testing.assert_allclose(objs[:, :2], (np.asarray(pos) - 5.0) / env.size, atol=1e-6)  # offsets
+    np.testing.assert_array_equal(objs[1, 2:], [0, 1, 1, 0])  # blue, circle
+    mask = np.asarray(env.goal_object_mask("code"))
+    np.testing.assert_array_equal(mask, [[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 1]])
+    assert env.goal_object_mask("image") is None
+    assert make_env("nav2d").object_slots is None and make_env("nav2d").goal_object_mask("state") is None
+
+
+def test_actor_and_critic_do_not_depend_on_the_order_of_the_objects(env):
+    sac = SAC(SACConfig(hidden=16, object_attention=True), 2, state_size=env.observation_size,
+              object_slots=env.object_slots, goal_mask=env.goal_object_mask("code"))
+    obs = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])[None]
+    goal = _code("blue", "circle")[None]
+    params = sac.init(jax.random.PRNGKey(0), Obs(obs, goal)).params
+    action = jnp.full((1, 2), 0.3)
+
+    @jax.jit
+    def out(o):
+        f = sac.join(o, goal)
+        return jnp.concatenate(sac.actor.apply(params["actor"], f), -1), sac.critic.apply(params["critic"], f, action)
+
+    base = out(obs)
+    for perm in ([1, 2, 0], [2, 1, 0]):
+        for a, b in zip(base, out(_permute_objects(env, obs, jnp.array(perm)))):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)
+    # ... while moving an object does change them: the objects are read, only not their order
+    moved = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [2.0, 8.0], [5.0, 6.0]])[None]
+    assert np.abs(np.asarray(out(moved)[0] - base[0])).max() > 1e-4
+
+
+def test_the_held_out_code_attends_the_object_matching_colour_and_shape(env):
+    names, pos = ["red_circle", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]
+    start, count, od, fd = env.object_slots
+    objs = _obs(env, names, pos)[start:].reshape(count, od + fd)
+    offsets, feats = objs[:, :od], objs[:, od:]
+    mask = env.goal_object_mask("code")
+    goal = _code("blue", "circle")
+    gaps = []
+    for scale in (1.0, 5.0, 30.0):  # a colour match term and a shape match term, growing
+        pooled, w, _ = jax.jit(attend_objects)(goal, offsets, feats, scale * jnp.eye(4), jnp.zeros(4), mask)
+        assert int(jnp.argmax(w)) == 1
+        gaps.append(float(jnp.abs(pooled - offsets[1]).max()))
+    assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 1e-6  # pooled -> the blue circle's offset
+
+
+def test_masked_entries_of_A_get_no_gradient(env):
+    mask = jnp.asarray(env.goal_object_mask("code"))
+    key = jax.random.PRNGKey(3)
+    k1, k2, k3, k4 = jax.random.split(key, 4)
+    goal = jax.random.normal(k1, (8, 4))
+    offsets, feats = jax.random.normal(k2, (8, 3, 2)), jax.random.uniform(k3, (8, 3, 4))
+    A = jax.random.normal(k4, (4, 4))
+
+    def total(A, mask):
+        pooled, _, score = attend_objects(goal, offsets, feats, A, jnp.zeros(4), mask)
+        return score.sum() + pooled.sum()
+
+    grad = np.asarray(jax.jit(jax.grad(total))(A, mask))
+    np.testing.assert_array_equal(grad[np.asarray(mask) == 0], 0.0)
+    assert np.all(np.abs(grad[np.asarray(mask) == 1]) > 0)
+    assert np.all(np.abs(np.asarray(jax.grad(total)(A, None))) > 0)  # no mask: every entry learns
+
+
+def test_config_errors(env):
+    with pytest.raises(ConfigError, match="exclude each other"):
+        SACConfig(goal_linear=True, object_attention=True)
+    with pytest.raises(ConfigError, match="exclude each other"):  # the colour_shape preset has goal_linear
+        with_overrides(preset("colour_shape"), {"sac": {"object_attention": True}})
+    cfg = with_overrides(preset("nav2d"), {"num_envs": 4, "updates_per_step": 2, "sac": {"object_attention": True}})
+    with pytest.raises(ConfigError, match="object_slots"):
+        GPIM(cfg, env_from_config(cfg))
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "fuse_updates": "on", **ON})
+    with pytest.raises(ConfigError, match="object_attention"):
+        GPIM(cfg, env)
+
+    class BadMask(ColourShapeNav):
+        def goal_object_mask(self, render_mode):
+            return ((1.0, 1.0, 0.0),) * 4
+
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, **ON})
+    with pytest.raises(ConfigError, match=r"goal_object_mask\('code'\) must be \[4, 4\]"):
+        GPIM(cfg, BadMask())
+
+
+def test_threading_masks_and_no_fusion(env):
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, **ON})
+    g = GPIM(cfg, env)
+    assert not g.fuse
+    assert g.mu_sac.object_slots == g.theta_sac.object_slots == env.object_slots
+    assert g.mu_sac.goal_mask is None and g.theta_sac.goal_mask == env.goal_object_mask("code")
+    # image goals (a β-VAE encoder): no mask
+    img = GPIM(with_overrides(cfg, {"goal_render": "image", "encoder": {"kind": "vae"}}), env)
+    assert img.theta_sac.goal_mask is None and img.theta_sac.object_slots == env.object_slots
+
+
+def test_an_object_attention_train_step_runs_and_is_finite(env):
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "updates_per_step": 2,
+                                                  "holdout_goals": "blue_circle", **ON})
+    gpim = GPIM(cfg, env)
+    state = gpim.init(jax.random.PRNGKey(0))
+    state, m = jax.jit(gpim.train_step)(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
+    for sac_state in (state.mu, state.theta):
+        assert set(sac_state.params["actor"]["params"]) == {"ObjectAttention_0"}
+        assert set(sac_state.params["critic"]["params"]) == {"ObjectAttention_0", "ObjectAttention_1"}
+    assert state.mu.params["actor"]["params"]["ObjectAttention_0"]["A"].shape == (cfg.num_skills, 4)
+
+
+def test_discrete_sac_with_object_attention_is_order_invariant_and_finite():
+    slots = (2, 3, 2, 4)  # agent (2), then 3 objects of offset (2) + features (4)
+    sac = DiscreteSAC(SACConfig(hidden=16, object_attention=True), 5, state_size=20, object_slots=slots)
+    state = jax.random.normal(jax.random.PRNGKey(1), (6, 20))
+    goal = jax.nn.one_hot(jnp.arange(6) % 4, 4)
+    params = sac.init(jax.random.PRNGKey(0), Obs(state[:1], goal[:1])).params
+
+    @jax.jit
+    def out(s):
+        f = sac.join(s, goal)
+        return sac.actor.apply(params["actor"], f), sac.critic.apply(params["critic"], f)
+
+    perm = state[:, 2:].reshape(6, 3, 6)[:, [2, 0, 1]].reshape(6, 18)
+    for a, b in zip(out(state), out(state.at[:, 2:].set(perm))):
+        assert np.all(np.isfinite(np.asarray(a)))
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)
+    assert out(state)[1].shape == (2, 6, 5)
+
+
+def test_attention_toward_starts_every_skill_toward_its_preferred_object(env):
+    with pytest.raises(ConfigError, match="needs sac.object_attention"):
+        SACConfig(attention_toward=10.0)
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "updates_per_step": 2,
+                                                  "sac": {"goal_linear": False, "object_attention": True,
+                                                          "attention_toward": 10.0}})
+    gpim = GPIM(cfg, env)
+    state = gpim.init(jax.random.PRNGKey(0))
+    actor = state.mu.params["actor"]["params"]
+    assert float(actor["toward"]) == 10.0
+    # the mean is the MLP's plus 10 × the pooled offset: with one object far in +x, skills move +x
+    obs = _obs(env, ["red_circle", "blue_circle", "blue_square"], [[9.5, 5.0], [9.5, 1.5], [9.5, 8.5]])[None]
+    obs = jnp.repeat(obs, 4, 0)
+    f = gpim.mu_sac.join(obs, jax.nn.one_hot(jnp.arange(4), 4))
+    mean, _ = jax.jit(gpim.mu_sac.actor.apply)(state.mu.params["actor"], f)
+    assert np.all(np.asarray(mean[:, 0]) > 1.0)
+    state, m = jax.jit(gpim.train_step)(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
