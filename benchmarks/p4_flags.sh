@@ -16,7 +16,9 @@ SETTINGS=${SETTINGS:-default,autotune0,notriton}
 case ",$SETTINGS," in *,default,*) run default "";; esac
 case ",$SETTINGS," in *,autotune0,*) run autotune0 "--xla_gpu_autotune_level=0";; esac
 case ",$SETTINGS," in *,notriton,*) run notriton "--xla_gpu_enable_triton_gemm=false";; esac
-[ -n "$PROFILE" ] && for f in "" "--xla_gpu_autotune_level=0"; do
-  XLA_FLAGS="$f" python3 -m benchmarks.compile_profile --envs $N \
-    --overrides '{"updates_per_step": 64, "sac": {"hidden": 256, "batch_size": 512}}' 2>&1 | grep -v -i "warn\|warp" | tail -n 40
-done
+if [ -n "$PROFILE" ]; then
+  for f in "" "--xla_gpu_autotune_level=0"; do
+    XLA_FLAGS="$f" python3 -m benchmarks.compile_profile --envs $N \
+      --overrides '{"updates_per_step": 64, "sac": {"hidden": 256, "batch_size": 512}}' 2>&1 | grep -v -i "warn\|warp" | tail -n 40
+  done
+fi
