@@ -11,11 +11,11 @@ import sys
 import jax
 import jax.numpy as jnp
 
-from envs.colour_shape import NUM_COMBOS, combo_code
+from envs.colour_shape import COLOURS, NUM_COMBOS, SHAPES, combo_code
 from gpim_jax.networks import attend_objects
 from gpim_jax.train import load_run
 
-NAMES = ("red circle", "red square", "blue circle", "blue square")
+NAMES = tuple(f"{c} {s}" for c in COLOURS for s in SHAPES)  # in combo_index order
 
 
 def heads(params):
@@ -37,7 +37,8 @@ def main(run_dir):
             row = []
             for c in range(NUM_COMBOS):
                 has = (combos == c).any(-1)
-                goal = sac.encode_goal(st.params["encoder"], jnp.broadcast_to(combo_code(jnp.array(c)), (n, 4)))
+                code = combo_code(jnp.array(c))
+                goal = sac.encode_goal(st.params["encoder"], jnp.broadcast_to(code, (n,) + code.shape))
                 _, w, _ = attend_objects(goal, off, feats, h["A"], h["b"], sac.goal_mask)
                 row.append(f"{NAMES[c]} {float(jnp.sum(w * (combos == c), -1)[has].mean()):.2f}")
             print(f"theta {net} {name}: weight on the goal's object:", " | ".join(row))
