@@ -99,6 +99,7 @@ class Settings:
     fast_compile: bool = False  # jax_disable_most_optimizations (CPU small version: faster compiles)
     small: bool = False
     seed: int = 0
+    gpim_env_kwargs: str = "{}"  # JSON keyword arguments of GPIM's env, e.g. '{"template_reset": false}'
     out: str = "benchmarks/results.json"
 
     @staticmethod
@@ -196,12 +197,12 @@ def _brax_env(name: str, backend: str):
     return brax_envs.get_environment(name, backend=backend, exclude_current_positions_from_observation=False)
 
 
-def _gpim_env(name: str, backend: str):
+def _gpim_env(name: str, backend: str, env_kwargs: str = "{}"):
     from envs import env_class, make_env
 
     cls = env_class(name)
     kwargs = {"backend": backend} if "backend" in inspect.signature(cls.__init__).parameters else {}
-    return make_env(name, **kwargs)
+    return make_env(name, **kwargs, **json.loads(env_kwargs))
 
 
 # -- measurements ----------------------------------------------------------------------------
@@ -353,7 +354,7 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
 
     goal_render, variant = split_mode(goal_render)
 
-    env = _gpim_env(s.gpim_env, backend)
+    env = _gpim_env(s.gpim_env, backend, s.gpim_env_kwargs)
     T = env.episode_length
     if updates_per_step is None:  # each policy at brax SAC's UTD
         updates_per_step = _int_exact(s.utd * n * T, f"GPIM updates_per_step = utd·N·T = {s.utd}·{n}·{T}")
@@ -639,6 +640,12 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
     for name in fields:
         if name != "small" and getattr(a, name) is not None:
             kw[name] = getattr(a, name)
+    try:
+        ok = isinstance(json.loads(kw.get("gpim_env_kwargs", "{}")), dict)
+    except json.JSONDecodeError:
+        ok = False
+    if not ok:
+        p.error(f"--gpim-env-kwargs must be a JSON object, got {kw['gpim_env_kwargs']!r}")
     return Settings(**kw)
 
 

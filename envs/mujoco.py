@@ -5,8 +5,8 @@ know where it is to follow a trajectory of positions) and adds the goal contract
 :mod:`envs.base`. The paper's MuJoCo goals are *trajectories*: g_t = Render(s_{t+1}) for
 t < T, T = 50 (Table 2), so the presets train with ``goal_mode="trajectory"``.
 
-* ``halfcheetah``: the view is the torso position (x, z), ``pipeline_state.x.pos[0]`` (x forward,
-  z up).
+* ``halfcheetah``: the view is the torso position (x, z) (x forward, z up), read from the root
+  slide joints: (q[0], z₀ + q[1]), which is ``pipeline_state.x.pos[0]``'s x and z.
 * ``swimmer``: the view is the tip (front segment) position, the two slider joints ``q[0:2]``
   (x, y in the plane it swims in). brax supports the swimmer on the ``generalized`` backend only.
 
@@ -36,6 +36,18 @@ whose scale is its arena's side. For the halfcheetah this makes typical distance
 policy's whole reach is ≈ 0.15), so compare runs against baselines (random / do-nothing policies)
 rather than against nav2d's numbers.
 
+Reset on the ``mjx`` backend (``template_reset``, on by default): brax's reset samples q and q̇
+and then runs ``mjx.forward``, and that copy of the forward dynamics cost a fifth of the GPIM train
+call's compile time (issue 5, P4). ``mjx.step`` recomputes every derived quantity (kinematics,
+inertia, contacts, constraints) from qpos, qvel and ctrl before it integrates, so a reset only has
+to set q and q̇: the rest of s_0's ``pipeline_state`` is a template made once on the host (MuJoCo's
+C ``mj_forward`` at ``sys.init_q``, then ``mjx.put_data``); see :func:`template_pipeline_init`.
+The observation ([q, q̇]) and the view of s_0 are exact, and so is every state from s_1 on
+(``tests/test_mujoco.py``). Only s_0's derived fields (``x``, ``xd``, contacts, ...) are those of
+``init_q`` rather than of the noisy q; GPIM reads none of them (it ignores brax's own rewards; the
+first step's brax reward, which reads s_0's ``x``, is off). ``template_reset=False`` restores
+brax's reset.
+
 Backend: ``"auto"`` picks ``mjx`` when ``jax.default_backend() == "gpu"`` and ``generalized``
 otherwise (on this 2-core CPU generalized steps the halfcheetah ~1.7× faster than mjx, and
 compiles ~15% faster).
@@ -52,6 +64,38 @@ from envs import _brax_compat
 from envs.base import GoalEnv, GoalSpec, State, fix_dtypes
 
 IMAGE_SIZE = 50
+
+
+def template_pipeline_init(sys):
+    """brax's mjx ``pipeline_init(q, qd)`` (``brax.mjx.pipeline.init``) without tracing
+    ``mjx.forward``: every derived field comes from one host-side ``mj_forward`` at
+    ``sys.init_q``; q and q̇ are the given ones. ``act`` / ``ctrl`` fall back to brax's init."""
+    import mujoco
+    import numpy as np
+    from brax.base import Motion, Transform
+    from brax.mjx import pipeline
+    from brax.mjx.base import State as PipelineState
+    from mujoco import mjx
+
+    m = sys.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(sys.init_q)
+    mujoco.mj_forward(m, d)
+    data = mjx.put_data(m, d)
+    # the tail of brax.mjx.pipeline.init (after its mjx.forward), once, on the template
+    cvel = Motion(vel=data.cvel[1:, 3:], ang=data.cvel[1:, :3])
+    offset = Transform.create(pos=data.xpos[1:, :] - data.subtree_com[np.asarray(sys.body_rootid)[1:]])
+    fields = dict(data.__dict__, contact=pipeline._reformat_contact(sys, data.contact))
+    template = PipelineState(q=data.qpos, qd=data.qvel, x=Transform(pos=data.xpos[1:], rot=data.xquat[1:]),
+                             xd=offset.vmap().do(cvel), **fields)
+    template = jax.tree_util.tree_map(np.asarray, template)  # host constants: no device buffers captured
+
+    def init(q, qd, act=None, ctrl=None):
+        if act is not None or ctrl is not None:
+            return pipeline.init(sys, q, qd, act, ctrl)
+        return template.replace(q=q, qd=qd, qpos=q, qvel=qd)
+
+    return init
 
 
 def box_blob_image(
@@ -104,7 +148,8 @@ class BraxGoalEnv(GoalEnv):
     render_modes = ("image", "state")
     default_render = "image"
 
-    def __init__(self, backend: str = "auto", episode_length: int = 50, **brax_kwargs):
+    def __init__(self, backend: str = "auto", episode_length: int = 50, template_reset: bool = True,
+                 **brax_kwargs):
         from brax import envs as brax_envs
 
         _brax_compat.apply()
@@ -116,6 +161,9 @@ class BraxGoalEnv(GoalEnv):
         self._env = brax_envs.get_environment(
             self.brax_name, backend=backend, exclude_current_positions_from_observation=False, **brax_kwargs
         )
+        self.template_reset = bool(template_reset) and backend == "mjx"
+        if self.template_reset:  # reset without tracing mjx.forward (module docstring)
+            self._env.pipeline_init = template_pipeline_init(self._env.sys)
         self._dt = float(self._env.dt)  # brax computes it with jnp: read it once, outside any trace
         # brax's observation_size runs an *eager* reset (~30 s of op-by-op compiles on this CPU):
         # take the shape from a trace instead, once
@@ -235,9 +283,18 @@ class HalfCheetah(BraxGoalEnv):
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}, "disc": {**_MUJOCO_PRESET["disc"], "log_q_floor": -5.0}}
     gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "log_q_floor": None}}
 
+    def __init__(self, backend: str = "auto", episode_length: int = 50, template_reset: bool = True,
+                 **brax_kwargs):
+        import mujoco
+
+        super().__init__(backend, episode_length, template_reset, **brax_kwargs)
+        m = self._env.sys.mj_model  # the torso's height at q = 0:
+        self._torso_z0 = float(m.body_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")][2])
+
     def goal_view(self, state: State) -> jax.Array:
-        pos = state.pipeline_state.x.pos[0]  # torso xyz
-        return jnp.stack([pos[0], pos[2]]).astype(jnp.float32)
+        # torso xyz = (q[0], 0, z₀ + q[1]): the root slides move it, the root hinge does not
+        q = state.pipeline_state.q
+        return jnp.stack([q[0], q[1] + self._torso_z0]).astype(jnp.float32)
 
 
 class Swimmer(BraxGoalEnv):
