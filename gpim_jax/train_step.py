@@ -321,7 +321,8 @@ class GPIM:
 
         π_θ's step t follows g_t = Render(s_{t+1}), the state π_μ reaches at its step t; so
         iteration i steps π_μ's env (its step i) and π_θ's env (its step i − 1, following
-        Render(s_i)) together, as one env step over a ``[2, B]`` batch. π_θ's env stands still at
+        Render(s_i)) together, as one env step over the 2·B envs (env b's two states side by side, see
+        :func:`interleave`). π_θ's env stands still at
         i = 0 and π_μ's step at i = T is dropped. π_θ sees exactly the goals of the sequential
         rollouts (no lag); the env runs T + 1 sequential steps instead of 2T. ``s0``: the initial
         ``(s_0, s̃_0)`` batches (default s_0, s̃_0 ~ p_0: the env's s̃_0 must not depend on the
@@ -329,32 +330,36 @@ class GPIM:
         k_mu, k_theta, k_roll = jax.random.split(key, 3)
         B, T = skill.shape[0], self.T
         if s0 is None:  # both batches in one vmapped reset (one copy of the env's reset to compile)
-            keys = jnp.concatenate([jax.random.split(k_mu, B), jax.random.split(k_theta, B)])
-            both = jax.vmap(self.env.reset)(keys)  # = reset_batch(env, k_mu, B) ++ reset_batch(env, k_theta, B)
-            s0 = (jax.tree_util.tree_map(lambda x: x[:B], both), jax.tree_util.tree_map(lambda x: x[B:], both))
+            keys = interleave(jax.random.split(k_mu, B), jax.random.split(k_theta, B))
+            s_all = jax.vmap(self.env.reset)(keys)  # = reset_batch(env, k_mu, B), reset_batch(env, k_theta, B)
+        else:
+            s_all = jax.tree_util.tree_map(interleave, *s0)
         mu_pi = self.mu_policy(mu_params, skill, deterministic)
-        step_both = jax.vmap(jax.vmap(self.env.step))  # over [π_μ, π_θ] × B envs
+        # one vmap over all 2·B envs (a nested vmap over [2, B] would batch the env's own scans
+        # twice while tracing: ~1/5 of the train call's lowering time)
+        step_all = jax.vmap(self.env.step)
         view = jax.vmap(self.env.goal_view)
+        is_mu = jnp.arange(2 * B) % 2 == 0  # π_θ's envs stand still at i = 0
 
-        def step(carry, xs):
-            s_mu, s_theta = carry
+        def step(s_all, xs):
             i, k = xs
             k_mu_a, k_theta_a = jax.random.split(k)
-            goal_view = view(s_mu)  # Render(s_i): π_θ's goal g_{i-1}
-            a_mu = mu_pi(s_mu.obs, i, k_mu_a)
-            a_theta = self.theta_act(theta_params, goal_view, s_theta.obs, k_theta_a, deterministic)
-            n_mu, n_theta = unstack(step_both(stack(s_mu, s_theta), jnp.stack([a_mu, a_theta])))
-            n_theta = jax.tree_util.tree_map(lambda new, old: jnp.where(i > 0, new, old), n_theta, s_theta)
-            out = (
-                Trajectory(obs=s_mu.obs, action=a_mu, next_obs=n_mu.obs, next_view=view(n_mu), done=n_mu.done),
-                Trajectory(obs=s_theta.obs, action=a_theta, next_obs=n_theta.obs, next_view=view(n_theta),
-                           done=n_theta.done),
-                goal_view,
-            )
-            return (n_mu, n_theta), out
+            obs_mu, obs_theta = deinterleave(s_all.obs)
+            goal_view = deinterleave(view(s_all))[0]  # Render(s_i): π_θ's goal g_{i-1}
+            a_mu = mu_pi(obs_mu, i, k_mu_a)
+            a_theta = self.theta_act(theta_params, goal_view, obs_theta, k_theta_a, deterministic)
+            action = interleave(a_mu, a_theta)
+            n_all = step_all(s_all, action)
+            keep = is_mu | (i > 0)
+            n_all = jax.tree_util.tree_map(
+                lambda new, old: jnp.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), new, old), n_all, s_all)
+            traj = Trajectory(obs=s_all.obs, action=action, next_obs=n_all.obs, next_view=view(n_all),
+                              done=n_all.done)
+            mu_t, theta_t = unstack(jax.tree_util.tree_map(lambda x: jnp.stack(deinterleave(x)), traj))
+            return n_all, (mu_t, theta_t, goal_view)
 
         xs = (jnp.arange(T + 1, dtype=jnp.int32), jax.random.split(k_roll, T + 1))
-        _, (mu_traj, theta_traj, goal_views) = jax.lax.scan(step, s0, xs)
+        _, (mu_traj, theta_traj, goal_views) = jax.lax.scan(step, s_all, xs)
         mu_traj = jax.tree_util.tree_map(lambda x: x[:T], mu_traj)
         theta_traj = jax.tree_util.tree_map(lambda x: x[1:], theta_traj)
         return mu_traj, theta_traj, goal_views[1:]
@@ -554,6 +559,18 @@ def stack(a, b):
 
 def unstack(pair):
     return jax.tree_util.tree_map(lambda x: x[0], pair), jax.tree_util.tree_map(lambda x: x[1], pair)
+
+
+def interleave(a, b):
+    """``[B, ...]`` twice -> ``[2B, ...]`` as a_0, b_0, a_1, b_1, ...: one batch of both
+    policies' envs in which a split of the env axis into blocks stays a split of B."""
+    return jnp.stack([a, b], 1).reshape((-1,) + a.shape[1:])
+
+
+def deinterleave(x):
+    """The inverse of :func:`interleave`: ``(x[0::2], x[1::2])``."""
+    x = x.reshape((-1, 2) + x.shape[1:])
+    return x[:, 0], x[:, 1]
 
 
 def init_state(config: GPIMConfig, env: GoalEnv, key: jax.Array | None = None) -> GPIMState:
