@@ -1,6 +1,7 @@
 """Where a GPIM train call's compile time goes (issue 5, P4): lower + compile of its parts.
 
     python -m benchmarks.compile_profile [--env halfcheetah] [--backend mjx] [--envs 8]
+        [--parts reset,step,sac,train_call] [--env-kwargs '{"template_reset": false}']
 
 Compiles, each on its own and ahead of time (``jit(...).lower(...).compile()``): the env's reset
 and step vmapped over 2·N envs (lockstep rolls both policies' envs as one batch), one SAC update
@@ -26,6 +27,9 @@ from gpim_jax.sac import Obs, Transition
 from gpim_jax.train_step import GPIM, init_state, make_train_call
 
 
+PARTS = {"reset", "step", "sac", "train_call"}
+
+
 def timed_compile(fn, *args) -> dict:
     t0 = time.perf_counter()
     lowered = jax.jit(fn).lower(*args)
@@ -41,28 +45,46 @@ def main(argv=None) -> None:
     ap.add_argument("--backend", default="mjx", help="brax backend of a MuJoCo env")
     ap.add_argument("--envs", type=int, default=8, help="envs per policy")
     ap.add_argument("--overrides", default="{}", help="JSON overrides of the env preset")
+    ap.add_argument("--env-kwargs", default="{}", help='JSON keyword arguments of the env, e.g. \'{"template_reset": false}\'')
+    ap.add_argument("--parts", default="reset,step,sac,train_call", help="which parts to compile (comma-separated)")
     args = ap.parse_args(argv)
+    parts = set(args.parts.split(","))
+    if parts - PARTS:
+        ap.error(f"unknown parts {sorted(parts - PARTS)}; choose from {sorted(PARTS)}")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     cfg = with_overrides(preset(args.env), {"num_envs": args.envs, "updates_per_step": 2, "steps_per_call": 1,
                                             "sac": {"hidden": 64, "batch_size": 32}, **json.loads(args.overrides)})
     kwargs = {"backend": args.backend} if args.env in ("halfcheetah", "swimmer") else {}
-    env = make_env(args.env, **kwargs)
+    env = make_env(args.env, **kwargs, **env_kwargs)
     gpim = GPIM(cfg, env)
     n2 = 2 * args.envs
     keys = jax.random.split(jax.random.PRNGKey(0), n2)
     out = {"env": args.env, "backend": getattr(env, "backend", None), "envs_per_policy": args.envs,
            "device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
-           "xla_flags": os.environ.get("XLA_FLAGS", ""), "overrides": json.loads(args.overrides)}
-    out["reset_2N"] = timed_compile(jax.vmap(env.reset), keys)
-    states = jax.jit(jax.vmap(env.reset))(keys)
-    actions = jnp.zeros((n2, env.action_size))
-    out["step_2N"] = timed_compile(jax.vmap(env.step), states, actions)
+           "xla_flags": os.environ.get("XLA_FLAGS", ""), "overrides": json.loads(args.overrides),
+           "env_kwargs": env_kwargs}
+    if "reset" in parts:
+        out["reset_2N"] = timed_compile(jax.vmap(env.reset), keys)
+    if "step" in parts:
+        states = jax.eval_shape(jax.vmap(env.reset), keys)
+        actions = jnp.zeros((n2, env.action_size))
+        out["step_2N"] = timed_compile(jax.vmap(env.step), states, actions)
     state = init_state(cfg, env)
     batch_size = cfg.sac.batch_size
     obs = Obs(state=jnp.zeros((batch_size, env.observation_size)),
               goal=jax.nn.one_hot(jnp.zeros((batch_size,), jnp.int32), cfg.num_skills))
     tr = Transition(obs=obs, action=jnp.zeros((batch_size, env.action_size)), reward=jnp.zeros(batch_size),
                     discount=jnp.ones(batch_size), next_obs=obs)
-    out["sac_update_mu"] = timed_compile(gpim.mu_sac.update, state.mu, tr, jax.random.PRNGKey(1))
+    if "sac" in parts:
+        out["sac_update_mu"] = timed_compile(gpim.mu_sac.update, state.mu, tr, jax.random.PRNGKey(1))
+    if "train_call" not in parts:
+        print(json.dumps(out, indent=1))
+        return
     call = make_train_call(cfg, env, 1)
     t0 = time.perf_counter()
     lowered = call.lower(state)
