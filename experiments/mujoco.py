@@ -8,8 +8,11 @@ scale — on 50 goal trajectories that π_μ (deterministic, random skills) rend
 * a random policy (uniform actions),
 * ``skill_oracle``: π_μ re-run with each goal's own skill from a fresh s_0 (what bounds a π_θ
   that is rewarded per skill: the spread of one skill's rollouts),
-* with ``--l2``: π_θ of a second run, identical but rewarded by plain L2 distance on states
-  (``theta_reward="l2"``, the paper's *L2 Distance* baseline; it reads the goal's state).
+* with ``--l2``: π_θ of a second run, identical but rewarded by the L2 distance of its view to
+  the goal's view (``theta_reward="l2"``; it reads the goal's position, the distance metric II
+  measures, so it is an oracle of the metric rather than a plain baseline),
+* with ``--l2-state``: π_θ of a third run rewarded by the paper's *L2 Distance*,
+  −‖s̃' − s'_g‖² / σ on the whole observation (``theta_reward="l2_state"``, σ = ``--l2-sigma``).
 
 Writes to ``--out``: the run directories (``gpim/``, ``l2/``), ``goals.npy`` (the 50 goal
 trajectories, [50, T, d]), ``mujoco.json`` (all figures, wall times, env steps/s, device),
@@ -172,8 +175,14 @@ def main(argv=None) -> None:
     ap.add_argument("--env", default="halfcheetah")
     ap.add_argument("--out", required=True)
     ap.add_argument("--overrides", default="{}", help="JSON overrides of the env's preset")
-    ap.add_argument("--l2", action="store_true", help="also train the L2-distance baseline")
+    ap.add_argument("--l2", action="store_true", help="also train the view-L2 baseline (theta_reward l2)")
+    ap.add_argument("--l2-state", action="store_true",
+                    help="also train the paper's L2 Distance baseline on whole observations (theta_reward l2_state)")
+    ap.add_argument("--l2-sigma", type=float, default=None, help="σ of --l2-state (default: the config's l2_sigma)")
     ap.add_argument("--eval-only", action="store_true")
+    ap.add_argument("--train", default=None,
+                    help="train only these runs (comma-separated, e.g. l2_state), score all: add a baseline "
+                         "to an existing --out")
     ap.add_argument("--no-html", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -182,11 +191,17 @@ def main(argv=None) -> None:
     runs = {"gpim": cfg}
     if args.l2:
         runs["l2"] = with_overrides(cfg, {"theta_reward": "l2"})
+    if args.l2_state:
+        sigma = {} if args.l2_sigma is None else {"l2_sigma": args.l2_sigma}
+        runs["l2_state"] = with_overrides(cfg, {"theta_reward": "l2_state", **sigma})
     result = {"env": args.env, "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
               "overrides": json.loads(args.overrides), "runs": {}}
+    to_train = set(runs) if args.train is None else set(args.train.split(","))
+    if to_train - set(runs):
+        ap.error(f"--train names runs {sorted(to_train - set(runs))} that these flags do not make: {sorted(runs)}")
     for name, c in runs.items():
         t0 = time.time()
-        summary = None if args.eval_only else train(c, out / name)
+        summary = None if args.eval_only or name not in to_train else train(c, out / name)
         result["runs"][name] = {"train_summary": summary, "command_wall_s": round(time.time() - t0, 1)}
 
     gpim, state = load_run(out / "gpim")
@@ -196,9 +211,10 @@ def main(argv=None) -> None:
     d_theta, achieved = theta_distance(gpim, state, goals)
     d_rand = random_policy_distance(gpim, goals)
     figures = {"gpim": d_theta, "random": d_rand, "skill_oracle": skill_oracle_distance(gpim, state, goals, skill)}
-    if args.l2:
-        g2, s2 = load_run(out / "l2")
-        figures["l2"] = theta_distance(g2, s2, goals)[0]
+    for name in ("l2", "l2_state"):
+        if name in runs:
+            g2, s2 = load_run(out / name)
+            figures[name] = theta_distance(g2, s2, goals)[0]
     result["metric_II"] = {k: {"mean": float(v.mean()), "std": float(v.std()), "per_goal": v.round(5).tolist()}
                            for k, v in figures.items()}
     result["ratios"] = {f"gpim/{k}": float(d_theta.mean() / figures[k].mean()) for k in figures if k != "gpim"}

@@ -156,9 +156,14 @@ class GPIMConfig:
     num_envs: int = 64  # vmapped environments per policy
     goal_render: str = "auto"  # the env's render mode for goals; auto = the env's default
     goal_mode: Literal["final", "trajectory"] = "final"  # g = Render(s_T) or g_t = Render(s_{t+1})
-    # π_θ's reward: GPIM's log q_φ(ω|s̃') − log p(ω); "constant" (0, an ablation); "l2": the paper's
-    # L2 Distance baseline, −‖view(s̃') − goal view‖ / distance_scale (privileged: it reads the state)
-    theta_reward: Literal["discriminator", "constant", "l2"] = "discriminator"
+    # π_θ's reward: GPIM's log q_φ(ω|s̃') − log p(ω); "constant" (0, an ablation); two L2 baselines
+    # that read the goal's state (privileged): "l2", −‖view(s̃') − goal view‖ / distance_scale, the
+    # distance the metric measures (an oracle of it); "l2_state", the paper's *L2 Distance*
+    # −‖s̃' − s'_g‖² / l2_sigma on the whole observation (the paper's footnote 7: "directly on the
+    # original state space, instead of the distance of the agents' positions"), s'_g the state
+    # g_t was rendered from (trajectory goals only)
+    theta_reward: Literal["discriminator", "constant", "l2", "l2_state"] = "discriminator"
+    l2_sigma: float = 1.0  # σ of theta_reward "l2_state" (the paper's σ_pixel)
     holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
@@ -218,8 +223,14 @@ class GPIMConfig:
         _check(self.num_eval_goals >= 1, f"num_eval_goals must be >= 1, got {self.num_eval_goals}")
         _check(self.goal_mode in ("final", "trajectory"), f"goal_mode must be final or trajectory, got {self.goal_mode!r}")
         _check(
-            self.theta_reward in ("discriminator", "constant", "l2"),
-            f"theta_reward must be discriminator, constant or l2, got {self.theta_reward!r}",
+            self.theta_reward in ("discriminator", "constant", "l2", "l2_state"),
+            f"theta_reward must be discriminator, constant, l2 or l2_state, got {self.theta_reward!r}",
+        )
+        _check(self.l2_sigma > 0, f"l2_sigma must be > 0, got {self.l2_sigma}")
+        _check(
+            self.theta_reward != "l2_state" or (self.goal_mode == "trajectory" and not self.overlap_rollouts),
+            "theta_reward l2_state needs goal_mode trajectory and overlap_rollouts off "
+            "(it reads the state each g_t was rendered from)",
         )
         _check(
             not (self.holdout_goals and self.goal_mode == "trajectory"),

@@ -211,6 +211,8 @@ class GPIM:
         item["goal_view"] = jnp.zeros((self.env.view_size,))
         if self.trajectory_goals:
             item["next_goal_view"] = jnp.zeros((self.env.view_size,))
+        if self.config.theta_reward == "l2_state":  # the observation g_t was rendered from
+            item["goal_obs"] = jnp.zeros((self.env.observation_size,))
         return item
 
     # -- init -----------------------------------------------------------------------------
@@ -411,8 +413,12 @@ class GPIM:
             items["t"] = flat(jnp.broadcast_to(jnp.arange(1, T + 1, dtype=jnp.int32)[:, None], (T, B)))
         return items
 
-    def theta_items(self, traj: Trajectory, skill, goal_views):
+    def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None):
+        """π_θ's replay items; ``goal_obs [T, B, o]``: the observations the goals were rendered
+        from (π_μ's s_{t+1}; stored for ``theta_reward="l2_state"`` only)."""
         items = self._items(traj, skill)
+        if self.config.theta_reward == "l2_state":
+            items["goal_obs"] = self.flatten(goal_obs)
         T, B = traj.done.shape
         if self.trajectory_goals:
             items["goal_view"] = self.flatten(goal_views)
@@ -435,8 +441,10 @@ class GPIM:
     def theta_batch(self, disc_params, b) -> Transition:
         if self.config.theta_reward == "constant":  # ablation: q_φ does not teach π_θ
             reward = jnp.zeros_like(b["done"])
-        elif self.config.theta_reward == "l2":  # baseline: distance of s̃' to the goal's state
+        elif self.config.theta_reward == "l2":  # baseline: distance of view(s̃') to the goal's view
             reward = -self.env.goal_distance(b["next_view"], b["goal_view"])
+        elif self.config.theta_reward == "l2_state":  # the paper's L2 Distance, on whole observations
+            reward = -jnp.sum(jnp.square(b["next_obs"] - b["goal_obs"]), -1) / self.config.l2_sigma
         else:
             reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"])
         next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None
@@ -501,7 +509,10 @@ class GPIM:
             pending = (None, None)
 
         mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
-        theta_buffer = buffer_add(state.theta_buffer, self.theta_items(theta_traj, theta_skill, theta_views))
+        # (trajectory goals: g_t = Render(s_{t+1}), rendered from π_μ's next_obs at t)
+        goal_obs = mu_traj.next_obs if self.trajectory_goals else None
+        theta_buffer = buffer_add(state.theta_buffer,
+                                  self.theta_items(theta_traj, theta_skill, theta_views, goal_obs))
 
         def update(carry, k):
             mu, theta, disc = carry  # (with fuse: mu = both SAC states stacked, theta unused)

@@ -77,6 +77,36 @@ def test_l2_baseline_reward_is_minus_the_normalised_distance_to_the_goal():
     np.testing.assert_allclose(np.asarray(tr.reward), [-0.5, 0.0, -1.0], atol=1e-6)
 
 
+def test_l2_state_baseline_reward_and_the_goal_states_it_reads():
+    """theta_reward l2_state: r̃ = −‖s̃' − s'_g‖² / σ on whole observations, where s'_g is the
+    observation g_t was rendered from: π_μ's s_{t+1} (lockstep and sequential rollouts alike)."""
+    import pytest
+
+    from gpim_jax.config import ConfigError
+
+    env = make_env("nav2d")
+    cfg = tiny_config(goal_render="state", goal_mode="trajectory", theta_reward="l2_state", l2_sigma=2.0,
+                      updates_per_step=0)
+    gpim = GPIM(cfg, env)
+    b = {"obs": jnp.zeros((2, 2)), "action": jnp.zeros((2, 2)), "done": jnp.zeros(2), "skill": jnp.zeros(2, jnp.int32),
+         "next_obs": jnp.array([[0.5, -0.5], [0.1, 0.2]]), "goal_obs": jnp.array([[-0.5, 1.5], [0.1, 0.2]]),
+         "next_view": jnp.zeros((2, 2)), "goal_view": jnp.zeros((2, 2)), "next_goal_view": jnp.zeros((2, 2))}
+    np.testing.assert_allclose(np.asarray(gpim.theta_batch(None, b).reward), [-(1 + 4) / 2.0, 0.0], atol=1e-6)
+    for lockstep in ("on", "off"):
+        g = GPIM(tiny_config(**{**cfg.__dict__, "lockstep_rollouts": lockstep}), env)
+        state, _ = jax.jit(g.train_step)(init_state(g.config, env))
+        data = state.theta_buffer.data
+        n = int(state.theta_buffer.size)
+        assert data["goal_obs"].shape == (cfg.buffer_capacity(g.T), env.observation_size) and n > 0
+        # nav2d's obs is pos / 5 − 1 and its view is pos: each stored goal_obs is its goal_view's state
+        np.testing.assert_allclose(np.asarray(data["goal_obs"][:n]), np.asarray(data["goal_view"][:n]) / 5.0 - 1.0,
+                                   atol=1e-6)
+    with pytest.raises(ConfigError, match="l2_state"):
+        tiny_config(goal_render="state", theta_reward="l2_state")  # final goals
+    with pytest.raises(ConfigError, match="l2_sigma"):
+        tiny_config(goal_mode="trajectory", theta_reward="l2_state", l2_sigma=0.0)
+
+
 def test_gpu_preset_applies_only_on_an_accelerator():
     from gpim_jax.config import preset
 
