@@ -37,8 +37,8 @@ policy's whole reach is ≈ 0.15), so compare runs against baselines (random / d
 rather than against nav2d's numbers.
 
 Reset on the ``mjx`` backend (``template_reset``, on by default): brax's reset samples q and q̇
-and then runs ``mjx.forward``, and that copy of the forward dynamics cost a fifth of the GPIM train
-call's compile time (issue 5, P4). ``mjx.step`` recomputes every derived quantity (kinematics,
+and then runs ``mjx.forward``, a second copy of the forward dynamics in every compiled train call
+(1.4 s of its 30.3 s of compile on this CPU, mostly lowering; ``benchmarks/RESULTS.md``, issue 5, P4). ``mjx.step`` recomputes every derived quantity (kinematics,
 inertia, contacts, constraints) from qpos, qvel and ctrl before it integrates, so a reset only has
 to set q and q̇: the rest of s_0's ``pipeline_state`` is a template made once on the host (MuJoCo's
 C ``mj_forward`` at ``sys.init_q``, then ``mjx.put_data``); see :func:`template_pipeline_init`.
