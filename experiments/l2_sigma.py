@@ -1,5 +1,5 @@
 """σ for the ``l2_state`` baseline: the mean squared distance ‖s − s'‖² between the observations
-of two independent uniform-random-action rollouts at the same step (64 envs, T steps), so that
+of two independent uniform-random-action rollouts at the same step (64 pairs of envs, T steps), so that
 its reward −‖s̃' − s'_g‖² / σ is about −1 for a state unrelated to the goal's.
 
     python -m experiments.l2_sigma --env halfcheetah
