@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from envs import make_env
-from gpim_jax.config import preset, with_overrides
+from gpim_jax.config import ConfigError, json_object, preset, with_overrides
 from gpim_jax.sac import Obs, Transition
 from gpim_jax.train_step import GPIM, init_state, make_train_call
 
@@ -52,11 +52,9 @@ def main(argv=None) -> None:
     if parts - PARTS:
         ap.error(f"unknown parts {sorted(parts - PARTS)}; choose from {sorted(PARTS)}")
     try:
-        env_kwargs = json.loads(args.env_kwargs)
-    except json.JSONDecodeError:
-        env_kwargs = None
-    if not isinstance(env_kwargs, dict):
-        ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        env_kwargs = json_object(args.env_kwargs, "--env-kwargs")
+    except ConfigError as e:
+        ap.error(str(e))
     cfg = with_overrides(preset(args.env), {"num_envs": args.envs, "updates_per_step": 2, "steps_per_call": 1,
                                             "sac": {"hidden": 64, "batch_size": 32}, **json.loads(args.overrides)})
     kwargs = {"backend": args.backend} if args.env in ("halfcheetah", "swimmer") else {}

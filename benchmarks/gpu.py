@@ -60,6 +60,7 @@ import numpy as np
 
 from benchmarks.brax_sac_compat import brax_training_compat
 from benchmarks.brax_sac_compat import missing as missing_shims
+from gpim_jax.config import ConfigError, json_object
 
 TARGETS = {
     "P1": {"what": "gpim_state / brax_sac env steps/s", "op": ">=", "target": 1.5},
@@ -641,11 +642,9 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
         if name != "small" and getattr(a, name) is not None:
             kw[name] = getattr(a, name)
     try:
-        ok = isinstance(json.loads(kw.get("gpim_env_kwargs", "{}")), dict)
-    except json.JSONDecodeError:
-        ok = False
-    if not ok:
-        p.error(f"--gpim-env-kwargs must be a JSON object, got {kw['gpim_env_kwargs']!r}")
+        json_object(kw.get("gpim_env_kwargs", "{}"), "--gpim-env-kwargs")
+    except ConfigError as e:
+        p.error(str(e))
     return Settings(**kw)
 
 

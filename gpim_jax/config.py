@@ -21,6 +21,16 @@ def _check(cond: bool, msg: str) -> None:
         raise ConfigError(msg)
 
 
+def json_object(text: str, name: str) -> dict:
+    """``text`` parsed as a JSON object, or a one-line :class:`ConfigError` naming ``name``."""
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{name} must be a JSON object, got {text!r} ({e.msg})") from None
+    _check(isinstance(obj, dict), f"{name} must be a JSON object, got {text!r}")
+    return obj
+
+
 @dataclasses.dataclass(frozen=True)
 class SACConfig:
     hidden: int = 128
@@ -208,11 +218,7 @@ class GPIMConfig:
     def __post_init__(self):
         _check(self.num_skills >= 2, f"num_skills (K) must be >= 2, got {self.num_skills}")
         if self.env_kwargs:
-            try:
-                kw = json.loads(self.env_kwargs)
-            except json.JSONDecodeError as e:
-                raise ConfigError(f"env_kwargs must be a JSON object, got {self.env_kwargs!r} ({e.msg})") from None
-            _check(isinstance(kw, dict), f"env_kwargs must be a JSON object, got {self.env_kwargs!r}")
+            json_object(self.env_kwargs, "env_kwargs")
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
         _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")

@@ -84,6 +84,10 @@ def test_cli_defaults():
     full = parse_args(["--full", "--envs", "128,2048", "--utd", "0.25", "--no-fast-compile"])
     assert not full.small and full.envs == (128, 2048) and full.utd == 0.25 and full.batch_size == 512
     assert full.fast_compile is False
+    assert parse_args(["--gpim-env-kwargs", '{"template_reset": false}']).gpim_env_kwargs == '{"template_reset": false}'
+    for bad in ("[1]", "{oops"):
+        with pytest.raises(SystemExit):
+            parse_args(["--gpim-env-kwargs", bad])
 
 
 TINY = dict(

@@ -80,6 +80,8 @@ def _no_compile(caplog, fn):
         (["train", "--num-skills", "1"], "num_skills (K) must be >= 2"),
         (["train", "--buffer-size", "0"], "buffer_size must be >= 1"),
         (["train", "--goal-render", "sketch"], "no goal render 'sketch'"),
+        (["train", "--env-kwargs", "[1]"], "env_kwargs must be a JSON object"),
+        (["train", "--env-kwargs", "{oops"], "env_kwargs must be a JSON object"),
         (["frobnicate"], "unknown command"),
     ],
 )
