@@ -60,6 +60,11 @@ class SACConfig:
     # (0: off). Every skill then starts by moving toward the object it prefers, instead of all
     # skills starting as the same random walk (measured without it: q_φ at chance for ~0.8M steps).
     attention_toward: float = 0.0
+    # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
+    # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
+    # too; the clip stops a critic that bootstraps from its own overestimates from running away
+    # (measured on swimmer CPU runs: π_θ's Q at 9.7e3 where returns are below ~300).
+    target_bound: Optional[float] = None
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
@@ -69,6 +74,8 @@ class SACConfig:
         _check(0.0 < self.tau <= 1.0, f"sac.tau must be in (0, 1], got {self.tau}")
         _check(self.alpha > 0, f"sac.alpha must be > 0, got {self.alpha}")
         _check(self.batch_size >= 1, f"sac.batch_size must be >= 1, got {self.batch_size}")
+        _check(self.target_bound is None or self.target_bound > 0,
+               f"sac.target_bound must be > 0 or null, got {self.target_bound}")
         _check(not (self.goal_linear and self.object_attention),
                "sac.goal_linear and sac.object_attention exclude each other (set one)")
         _check(self.attention_toward == 0 or self.object_attention,

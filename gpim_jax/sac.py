@@ -209,6 +209,8 @@ class SAC:
             next_feat = jax.lax.stop_gradient(self.join(batch.next_obs.state, next_goal_feat))
             next_v = self.soft_value(params["actor"], state.target_params["critic"], next_feat, alpha, k_next)
             target = batch.reward + batch.discount * cfg.discount * next_v
+            if cfg.target_bound is not None:
+                target = jnp.clip(target, -cfg.target_bound, cfg.target_bound)
             q = self.q_values(enc_critic["critic"], feat, batch.action)
             loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)[None]) ** 2, axis=0))
             aux = {"q": q.mean(), "q_loss": loss}

@@ -129,3 +129,32 @@ def test_goalless_views_get_a_fixed_reward_and_no_discriminator_gradient():
     np.testing.assert_allclose(float(loss_m), float(loss_kept), rtol=1e-6)
     g_right = jax.grad(lambda p: masked.loss(p, views[~keep], skill[~keep])[0])(st.params)
     assert all(float(jnp.abs(g).max()) == 0.0 for g in jax.tree_util.tree_leaves(g_right))
+
+
+def test_target_bound_clips_the_critic_target():
+    """``sac.target_bound`` B: the critic regresses on clip(r + γ V(s'), −B, B), so a reward far
+    above B gives the loss against B exactly, and Q learnt on it settles at B, not at r/(1−γ)."""
+    n = 64
+    s = jax.random.uniform(jax.random.PRNGKey(0), (n, 1), minval=-1.0, maxval=1.0)
+    a = jax.random.uniform(jax.random.PRNGKey(1), (n, 1), minval=-1.0, maxval=1.0)
+    batch = Transition(obs=Obs(state=s, goal=jnp.zeros((n, 0))), action=a, reward=jnp.full((n,), 100.0),
+                       discount=jnp.ones((n,)), next_obs=Obs(state=s, goal=None))
+    obs0 = Obs(state=jnp.zeros((1, 1)), goal=jnp.zeros((1, 0)))
+    bound = SAC(SACConfig(hidden=32, lr=3e-3, alpha=0.01, batch_size=n, target_bound=5.0), action_size=1)
+    free = SAC(SACConfig(hidden=32, lr=3e-3, alpha=0.01, batch_size=n), action_size=1)
+    st = bound.init(jax.random.PRNGKey(2), obs0)
+    q0 = bound.q_values(st.params["critic"], s, a)  # [2, n]; goal features are empty
+    _, m = jax.jit(bound.update)(st, batch, jax.random.PRNGKey(3))
+    np.testing.assert_allclose(float(m["critic_loss"]), float(0.5 * jnp.mean(jnp.sum((q0 - 5.0) ** 2, 0))), rtol=1e-5)
+
+    def fit(sac):
+        def body(st, k):
+            return sac.update(st, batch, k)
+
+        st, m = jax.jit(lambda s0: jax.lax.scan(body, s0, jax.random.split(jax.random.PRNGKey(4), 400)))(
+            sac.init(jax.random.PRNGKey(2), obs0))
+        return float(m["q"][-1])
+
+    q_bound, q_free = fit(bound), fit(free)
+    assert 4.5 < q_bound < 5.5, q_bound
+    assert q_free > 50.0, q_free
