@@ -109,14 +109,16 @@ class Discriminator:
         entropy = lambda logp: -jnp.sum(jnp.exp(logp) * logp, axis=-1)  # noqa: E731
         return entropy(mean) - entropy(member).mean(axis=0)
 
-    def mask(self, view) -> Optional[jax.Array]:
+    def mask(self, view, goalless_on=None) -> Optional[jax.Array]:
         """Which views q_φ scores (``[...]`` bool), or None for all: with ``goalless_log_q`` set,
-        the views the env says render a goal."""
+        the views the env says render a goal. ``goalless_on`` (a bool scalar, e.g. from the env-step
+        count and ``goalless_after``): while False, all views are scored."""
         if self.informative is None or self.config.goalless_log_q is None:
             return None
-        return self.informative(view)
+        m = self.informative(view)
+        return m if goalless_on is None else m | jnp.logical_not(goalless_on)
 
-    def reward(self, params, view, skill, explore: bool = False) -> jax.Array:
+    def reward(self, params, view, skill, explore: bool = False, goalless_on=None) -> jax.Array:
         """log q_φ(ω|view) − log p(ω), p uniform (log q floored at ``config.log_q_floor`` if set;
         ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``).
         ``explore`` (π_μ's reward): plus ``disagreement_bonus`` × the ensemble's disagreement, and
@@ -124,7 +126,7 @@ class Discriminator:
         logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
         if self.config.log_q_floor is not None:
             logq = jnp.maximum(logq, self.config.log_q_floor)
-        m = self.mask(view)
+        m = self.mask(view, goalless_on)
         if m is not None:
             logq = jnp.where(m, logq, self.config.goalless_log_q)
         r = logq + jnp.log(float(self.num_skills))
@@ -135,7 +137,7 @@ class Discriminator:
             r = lam * r + (lam - 1.0) * self.log_density(params, view)
         return r
 
-    def loss(self, params, view, skill):
+    def loss(self, params, view, skill, goalless_on=None):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
         ones; 0 where a batch has none)."""
         # each member learns on its own: the loss is the mean of the members' own −log q_e
@@ -143,15 +145,15 @@ class Discriminator:
         logq = jnp.take_along_axis(member, jnp.broadcast_to(skill[None, ..., None], member.shape[:-1] + (1,)),
                                    axis=-1)[..., 0].mean(axis=0)
         hit = (jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32)
-        m = self.mask(view)
+        m = self.mask(view, goalless_on)
         if m is None:
             return -jnp.mean(logq), jnp.mean(hit)
         w = m.astype(jnp.float32)
         n = jnp.maximum(w.sum(), 1.0)
         return -(w * logq).sum() / n, (w * hit).sum() / n
 
-    def _objective(self, params, view, skill):
-        loss, acc = self.loss(params, view, skill)
+    def _objective(self, params, view, skill, goalless_on=None):
+        loss, acc = self.loss(params, view, skill, goalless_on)
         aux = {"disc_loss": loss, "disc_accuracy": acc}
         if self.with_density:  # q_ν: maximum likelihood on the same views (all of them)
             nll = -jnp.mean(self.log_density(params, view))
@@ -159,8 +161,9 @@ class Discriminator:
             loss = loss + nll
         return loss, aux
 
-    def update(self, state: DiscState, view, skill):
-        (_, metrics), grads = jax.value_and_grad(self._objective, has_aux=True)(state.params, view, skill)
+    def update(self, state: DiscState, view, skill, goalless_on=None):
+        (_, metrics), grads = jax.value_and_grad(self._objective, has_aux=True)(state.params, view, skill,
+                                                                                 goalless_on)
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         return DiscState(params=params, opt_state=opt_state), metrics

@@ -428,17 +428,22 @@ class GPIM:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
         return items
 
-    def mu_batch(self, disc_params, b) -> Transition:
+    def goalless_on(self, env_steps):
+        """Whether ``disc.goalless_log_q`` scores views at no goal yet (None: always, when set)."""
+        after = self.config.disc.goalless_after
+        return None if after == 0 else env_steps >= after
+
+    def mu_batch(self, disc_params, b, goalless_on=None) -> Transition:
         return Transition(
             obs=self.skill_obs(b["obs"], b["skill"]),
             action=b["action"],
             reward=self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
-                                    explore=True),
+                                    explore=True, goalless_on=goalless_on),
             discount=1.0 - b["done"],
             next_obs=Obs(state=b["next_obs"], goal=None),  # same skill
         )
 
-    def theta_batch(self, disc_params, b) -> Transition:
+    def theta_batch(self, disc_params, b, goalless_on=None) -> Transition:
         if self.config.theta_reward == "constant":  # ablation: q_φ does not teach π_θ
             reward = jnp.zeros_like(b["done"])
         elif self.config.theta_reward == "l2":  # baseline: distance of view(s̃') to the goal's view
@@ -446,7 +451,8 @@ class GPIM:
         elif self.config.theta_reward == "l2_state":  # the paper's L2 Distance, on whole observations
             reward = -jnp.sum(jnp.square(b["next_obs"] - b["goal_obs"]), -1) / self.config.l2_sigma
         else:
-            reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"])
+            reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
+                                      goalless_on=goalless_on)
         next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None
         return Transition(
             obs=Obs(state=b["obs"], goal=self.render(b["goal_view"])),
@@ -514,15 +520,17 @@ class GPIM:
         theta_buffer = buffer_add(state.theta_buffer,
                                   self.theta_items(theta_traj, theta_skill, theta_views, goal_obs))
 
+        on = self.goalless_on(state.env_steps)  # disc.goalless_after
+
         def update(carry, k):
             mu, theta, disc = carry  # (with fuse: mu = both SAC states stacked, theta unused)
             k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
             mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
-            mu_tr = self.mu_batch(disc.params, mb)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
+            mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
             # q_φ: one SGD step on π_μ's data only
-            disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"])
+            disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
             tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
-            theta_tr = self.theta_batch(disc.params, tb)  # r̃ = log q_φ(ω|s̃') − log p(ω)
+            theta_tr = self.theta_batch(disc.params, tb, on)  # r̃ = log q_φ(ω|s̃') − log p(ω)
             if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
                 mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
             else:
@@ -540,9 +548,9 @@ class GPIM:
             (mu, theta, disc), upd_m = jax.lax.scan(update, (state.mu, state.theta, state.disc), keys)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
-                                                        skill[None]).mean()
+                                                        skill[None], goalless_on=on).mean()
         metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
-                                                           theta_skill[None]).mean()
+                                                           theta_skill[None], goalless_on=on).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
         if cfg.disc.ensemble > 1:
             metrics["disc_disagreement"] = self.disc.disagreement(

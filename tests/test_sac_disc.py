@@ -129,6 +129,13 @@ def test_goalless_views_get_a_fixed_reward_and_no_discriminator_gradient():
     np.testing.assert_allclose(float(loss_m), float(loss_kept), rtol=1e-6)
     g_right = jax.grad(lambda p: masked.loss(p, views[~keep], skill[~keep])[0])(st.params)
     assert all(float(jnp.abs(g).max()) == 0.0 for g in jax.tree_util.tree_leaves(g_right))
+    # goalless_on (disc.goalless_after): while off, every view is scored and trained on as by q_φ
+    # alone; once on, as above
+    off, on = jnp.asarray(False), jnp.asarray(True)
+    np.testing.assert_allclose(np.asarray(masked.reward(st.params, views, skill, goalless_on=off)), r_p, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(masked.reward(st.params, views, skill, goalless_on=on)), r_m, rtol=1e-6)
+    np.testing.assert_allclose(float(masked.loss(st.params, views, skill, off)[0]),
+                               float(plain.loss(st.params, views, skill)[0]), rtol=1e-6)
 
 
 def test_target_bound_clips_the_critic_target():
