@@ -97,14 +97,18 @@ class ColourShapeNav(GoalEnv):
     DISC_MODES = ("centred", "touch", "touched", "softmax", "nearest")  # what q_φ sees (module docstring)
     # CPU preset (measured best of the configs tried, experiments/results/colour_shape/README.md):
     # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
-    # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 3.84M env steps fit in 20 min here;
-    # goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against 0.56/0.30/0.32 without; session 6).
+    # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 7.68M env steps fit in 20 min here
+    # (~890 s with two runs side by side); goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against
+    # 0.56/0.30/0.32 without; session 6). Views at no object score the floor from 1.5M env steps on
+    # (disc.goalless_after): skills that settled on "nowhere" then move to objects. Seeds 0/1/2 at
+    # 3.84M: 0.38/0.52/0.66 without the switch, 0.54/0.60/0.72 with it; at 7.68M with it
+    # 0.68/0.64/0.70 (session 11).
     # sac.object_attention instead (session 8): 0.38, and 0.04 on held-out blue-circle goals (0.16 here).
     preset = {
         "num_skills": NUM_COMBOS,
-        "total_env_steps": 3_840_000,
+        "total_env_steps": 7_680_000,
         "eval_every": 40,
-        "disc": {"log_q_floor": -5.0},
+        "disc": {"log_q_floor": -5.0, "goalless_log_q": -5.0, "goalless_after": 1_500_000},
         "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128, "goal_linear": True},
     }
 

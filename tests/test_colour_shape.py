@@ -180,3 +180,30 @@ def test_goals_that_name_no_object_are_replaced_by_valid_ones(env):
     assert bool(env.goal_valid(out_v).all())  # only goals at an object reach π_θ
     for v, s in zip(np.asarray(out_v), np.asarray(out_s)):  # each with its own skill
         assert (s == 0 and v[0] == 0.0) or (s == 2 and v[2] == 0.0)
+
+
+def test_goalless_after_switches_the_goalless_score_on_by_env_steps():
+    """``disc.goalless_after``: a train step before it equals one without the goalless score;
+    from it on, views at no object score the floor."""
+    from gpim_jax.config import DiscConfig
+    from gpim_jax.train_step import make_train_step
+
+    env = make_env("colour_shape")
+    per_step = 2 * 4 * env.episode_length  # both policies, 4 envs each
+    cfgs = {name: tiny_config(env="colour_shape", disc=DiscConfig(hidden=16, **d)) for name, d in {
+        "plain": {},
+        "after": {"goalless_log_q": -5.0, "goalless_after": per_step},
+    }.items()}
+    out = {}
+    for name, cfg in cfgs.items():
+        step = jax.jit(make_train_step(cfg, env))
+        s = init_state(cfg, env)
+        s, m1 = step(s)
+        s, m2 = step(s)
+        out[name] = (m1, m2)
+    f = lambda m: np.asarray(m["mu/rollout_reward"])  # noqa: E731
+    np.testing.assert_array_equal(f(out["after"][0]), f(out["plain"][0]))  # before the switch
+    assert f(out["plain"][1]) > -5.0 + np.log(4.0) + 0.5  # q_φ alone scores them otherwise
+    # from the switch on, views at no object score the floor: −5 + log 4 (no π_μ episode reaches an
+    # object this early), so π_μ's rollout reward is the floor's
+    np.testing.assert_allclose(f(out["after"][1]), -5.0 + np.log(4.0), rtol=1e-5)

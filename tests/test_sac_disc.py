@@ -165,3 +165,16 @@ def test_target_bound_clips_the_critic_target():
     q_bound, q_free = fit(bound), fit(free)
     assert 4.5 < q_bound < 5.5, q_bound
     assert q_free > 50.0, q_free
+
+
+def test_new_options_reject_bad_values():
+    import pytest
+
+    from gpim_jax.config import ConfigError, GPIMConfig, with_overrides
+
+    with pytest.raises(ConfigError, match="sac.target_bound must be > 0"):
+        with_overrides(GPIMConfig(), {"sac": {"target_bound": 0.0}})
+    with pytest.raises(ConfigError, match="disc.goalless_after needs disc.goalless_log_q"):
+        with_overrides(GPIMConfig(), {"disc": {"goalless_after": 1000}})
+    with pytest.raises(ConfigError, match="disc.goalless_after must be >= 0"):
+        with_overrides(GPIMConfig(), {"disc": {"goalless_log_q": -5.0, "goalless_after": -1}})
