@@ -103,6 +103,9 @@ class DiscConfig:
     # (scored from the start with a low value, q_φ stayed at chance on colour-shape: every skill
     # rushed to the nearest object); after it, a skill that settled on "nowhere" is paid to move.
     goalless_after: int = 0
+    # ... and for skill ω from goalless_after + ω·goalless_stagger env steps on (0: all at once).
+    # Skills that share "nowhere" are alike; released together they move to the same objects.
+    goalless_stagger: int = 0
     # An ensemble of ``ensemble`` discriminators (independent inits, the same batches); q_φ is
     # their mean. With ``disagreement_bonus`` λ > 0, π_μ's reward gets λ times the ensemble's
     # disagreement, H(mean_e q_e(·|s')) − mean_e H(q_e(·|s')) (DISDAIN, Strouse et al. 2022): high
@@ -128,8 +131,9 @@ class DiscConfig:
         _check(self.lr > 0, f"disc.lr must be > 0, got {self.lr}")
         _check(self.ensemble >= 1, f"disc.ensemble must be >= 1, got {self.ensemble}")
         _check(self.goalless_after >= 0, f"disc.goalless_after must be >= 0, got {self.goalless_after}")
-        _check(self.goalless_after == 0 or self.goalless_log_q is not None,
-               "disc.goalless_after needs disc.goalless_log_q")
+        _check(self.goalless_stagger >= 0, f"disc.goalless_stagger must be >= 0, got {self.goalless_stagger}")
+        _check((self.goalless_after == 0 and self.goalless_stagger == 0) or self.goalless_log_q is not None,
+               "disc.goalless_after and disc.goalless_stagger need disc.goalless_log_q")
         _check(0.0 <= self.density_lambda <= 1.0, f"disc.density_lambda must be in [0, 1], got {self.density_lambda}")
         _check(self.density_components >= 1, f"disc.density_components must be >= 1, got {self.density_components}")
         _check(self.density_min_std > 0, f"disc.density_min_std must be > 0, got {self.density_min_std}")

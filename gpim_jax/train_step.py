@@ -428,10 +428,13 @@ class GPIM:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
         return items
 
-    def goalless_on(self, env_steps):
-        """Whether ``disc.goalless_log_q`` scores views at no goal yet (None: always, when set)."""
-        after = self.config.disc.goalless_after
-        return None if after == 0 else env_steps >= after
+    def goalless_on(self, env_steps, skill):
+        """Whether ``disc.goalless_log_q`` scores skill ω's views at no goal yet (shaped like
+        ``skill``; None: always, when set): from goalless_after + ω·goalless_stagger env steps on."""
+        after, stagger = self.config.disc.goalless_after, self.config.disc.goalless_stagger
+        if after == 0 and stagger == 0:
+            return None
+        return env_steps >= after + skill * stagger
 
     def mu_batch(self, disc_params, b, goalless_on=None) -> Transition:
         return Transition(
@@ -520,17 +523,17 @@ class GPIM:
         theta_buffer = buffer_add(state.theta_buffer,
                                   self.theta_items(theta_traj, theta_skill, theta_views, goal_obs))
 
-        on = self.goalless_on(state.env_steps)  # disc.goalless_after
-
         def update(carry, k):
             mu, theta, disc = carry  # (with fuse: mu = both SAC states stacked, theta unused)
             k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
             mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
+            on = self.goalless_on(state.env_steps, mb["skill"])  # disc.goalless_after
             mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
             # q_φ: one SGD step on π_μ's data only
             disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
             tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
-            theta_tr = self.theta_batch(disc.params, tb, on)  # r̃ = log q_φ(ω|s̃') − log p(ω)
+            theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(state.env_steps, tb["skill"]))
+            # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
             if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
                 mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
             else:
@@ -548,9 +551,12 @@ class GPIM:
             (mu, theta, disc), upd_m = jax.lax.scan(update, (state.mu, state.theta, state.disc), keys)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
-                                                        skill[None], goalless_on=on).mean()
+                                                        skill[None],
+                                                        goalless_on=self.goalless_on(state.env_steps, skill)).mean()
         metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
-                                                           theta_skill[None], goalless_on=on).mean()
+                                                           theta_skill[None],
+                                                           goalless_on=self.goalless_on(state.env_steps,
+                                                                                        theta_skill)).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
         if cfg.disc.ensemble > 1:
             metrics["disc_disagreement"] = self.disc.disagreement(

@@ -207,3 +207,16 @@ def test_goalless_after_switches_the_goalless_score_on_by_env_steps():
     # from the switch on, views at no object score the floor: −5 + log 4 (no π_μ episode reaches an
     # object this early), so π_μ's rollout reward is the floor's
     np.testing.assert_allclose(f(out["after"][1]), -5.0 + np.log(4.0), rtol=1e-5)
+
+
+def test_goalless_stagger_releases_skills_one_at_a_time():
+    from gpim_jax.config import DiscConfig
+
+    env = make_env("colour_shape")
+    cfg = tiny_config(env="colour_shape", disc=DiscConfig(goalless_log_q=-5.0, goalless_after=100, goalless_stagger=50))
+    on = GPIM(cfg, env).goalless_on
+    skills = jnp.arange(4)
+    assert np.asarray(on(jnp.int32(99), skills)).tolist() == [False] * 4
+    assert np.asarray(on(jnp.int32(100), skills)).tolist() == [True, False, False, False]
+    assert np.asarray(on(jnp.int32(200), skills)).tolist() == [True, True, True, False]
+    assert GPIM(tiny_config(env="colour_shape"), env).goalless_on(jnp.int32(0), skills) is None

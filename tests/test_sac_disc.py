@@ -174,7 +174,7 @@ def test_new_options_reject_bad_values():
 
     with pytest.raises(ConfigError, match="sac.target_bound must be > 0"):
         with_overrides(GPIMConfig(), {"sac": {"target_bound": 0.0}})
-    with pytest.raises(ConfigError, match="disc.goalless_after needs disc.goalless_log_q"):
+    with pytest.raises(ConfigError, match="disc.goalless_after and disc.goalless_stagger need disc.goalless_log_q"):
         with_overrides(GPIMConfig(), {"disc": {"goalless_after": 1000}})
     with pytest.raises(ConfigError, match="disc.goalless_after must be >= 0"):
         with_overrides(GPIMConfig(), {"disc": {"goalless_log_q": -5.0, "goalless_after": -1}})
