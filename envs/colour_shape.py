@@ -98,7 +98,7 @@ class ColourShapeNav(GoalEnv):
     # CPU preset (measured best of the configs tried, experiments/results/colour_shape/README.md):
     # q_φ reads the touched one-hot; log q floored at −5 (π_θ's critic stays bounded); α 0.05 and
     # γ 0.9 for 20-step episodes; hidden 64 / batch 128, so that 7.68M env steps fit in 20 min here
-    # (~890 s with two runs side by side); goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against
+    # (790 s alone, ~890 s with two runs side by side); goal-linear networks (seeds 0/1/2: 0.74/0.44/0.40 against
     # 0.56/0.30/0.32 without; session 6). Views at no object score the floor from 1.5M env steps on
     # (disc.goalless_after): skills that settled on "nowhere" then move to objects. Seeds 0/1/2 at
     # 3.84M: 0.38/0.52/0.66 without the switch, 0.54/0.60/0.72 with it; at 7.68M with it

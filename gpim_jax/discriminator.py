@@ -111,8 +111,8 @@ class Discriminator:
 
     def mask(self, view, goalless_on=None) -> Optional[jax.Array]:
         """Which views q_φ scores (``[...]`` bool), or None for all: with ``goalless_log_q`` set,
-        the views the env says render a goal. ``goalless_on`` (a bool scalar, e.g. from the env-step
-        count and ``goalless_after``): while False, all views are scored."""
+        the views the env says render a goal. ``goalless_on`` (bool, a scalar or per sample, broadcast
+        against the views; the train step's ``GPIM.goalless_on``): where False, views are scored."""
         if self.informative is None or self.config.goalless_log_q is None:
             return None
         m = self.informative(view)

@@ -202,7 +202,10 @@ def test_goalless_after_switches_the_goalless_score_on_by_env_steps():
         s, m2 = step(s)
         out[name] = (m1, m2)
     f = lambda m: np.asarray(m["mu/rollout_reward"])  # noqa: E731
-    np.testing.assert_array_equal(f(out["after"][0]), f(out["plain"][0]))  # before the switch
+    # before the switch every metric (π_μ's and π_θ's critic losses from their batch rewards, q_φ's
+    # loss) is that of the run without the goalless score (to rounding: q_φ's loss is a weighted mean)
+    for k, v in out["plain"][0].items():
+        np.testing.assert_allclose(np.asarray(out["after"][0][k]), np.asarray(v), rtol=1e-5, atol=1e-6, err_msg=k)
     assert f(out["plain"][1]) > -5.0 + np.log(4.0) + 0.5  # q_φ alone scores them otherwise
     # from the switch on, views at no object score the floor: −5 + log 4 (no π_μ episode reaches an
     # object this early), so π_μ's rollout reward is the floor's
