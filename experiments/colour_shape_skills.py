@@ -5,7 +5,9 @@
 Prints, for deterministic and sampled π_μ (256 episodes, skills in turn), the fraction of
 episodes that end at an object, a [skill × combination] count matrix of where they end (rows:
 skills; columns: red circle, red square, blue circle, blue square), and π_θ's success on the
-valid ones among those goals.
+valid ones among those goals; then q_φ(·|what it sees) at each of the four objects and at none
+(rows: red circle, red square, blue circle, blue square, nowhere; columns: skills), and π_θ's
+success on 50 eval layouts per goal combination (deterministic π_θ).
 """
 import sys, jax, jax.numpy as jnp, numpy as np
 from gpim_jax.train import load_run
@@ -31,6 +33,23 @@ def main(run_dir):
         ok = at
         print("theta success on valid goals:", np.mean((np.take_along_axis(tv, combo[:, None], 1)[:, 0] <= 1.0)[ok]).round(2),
               "theta at any object:", (tv.min(-1) <= 0.5).mean().round(2))
+
+    env = gpim.env
+    views = jnp.concatenate([env.view_of_combo(jnp.arange(4)), jnp.full((1, 4), 5.0)])
+    q = np.asarray(jnp.exp(gpim.disc.log_probs(state.disc.params, gpim.disc_view(views))))
+    print("q_phi(skill | object):")
+    for name, row in zip(("red circle", "red square", "blue circle", "blue square", "nowhere"), q):
+        print(f"  {name:12s}", " ".join(f"{x:.2f}" for x in row))
+    s0, _ = jax.jit(lambda k: env.eval_tasks(k, 50))(jax.random.PRNGKey(123))
+    combos = np.asarray(s0.pipeline_state["combos"])
+    rates = []
+    for c in range(4):
+        gv = env.view_of_combo(jnp.full((50,), c))
+        tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True, s0=s0))(state.theta.params, jax.random.PRNGKey(124))
+        ok = np.asarray(tt.next_view[-1])[:, c] <= 1.0
+        has = (combos == c).any(-1)
+        rates.append(ok[has].mean() if has.any() else float("nan"))
+    print("theta success per goal (layouts holding it):", " ".join(f"{r:.2f}" for r in rates))
 
 
 if __name__ == "__main__":

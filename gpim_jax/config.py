@@ -190,8 +190,10 @@ class GPIMConfig:
     # distance the metric measures (an oracle of it); "l2_state", the paper's *L2 Distance*
     # −‖s̃' − s'_g‖² / l2_sigma on the whole observation (the paper's footnote 7: "directly on the
     # original state space, instead of the distance of the agents' positions"), s'_g the state
-    # g_t was rendered from (trajectory goals only)
-    theta_reward: Literal["discriminator", "constant", "l2", "l2_state"] = "discriminator"
+    # g_t was rendered from (trajectory goals only); "posterior", GPIM's reward averaged over the
+    # skills q_φ gives the goal's own view, Σ_ω q_φ(ω|goal view)·[log q_φ(ω|s̃') − log p(ω)]
+    # (Discriminator.posterior_reward), for skills that share the states goals are rendered from
+    theta_reward: Literal["discriminator", "posterior", "constant", "l2", "l2_state"] = "discriminator"
     l2_sigma: float = 1.0  # σ of theta_reward "l2_state" (the paper's σ_pixel)
     holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
@@ -248,8 +250,8 @@ class GPIMConfig:
         _check(self.num_eval_goals >= 1, f"num_eval_goals must be >= 1, got {self.num_eval_goals}")
         _check(self.goal_mode in ("final", "trajectory"), f"goal_mode must be final or trajectory, got {self.goal_mode!r}")
         _check(
-            self.theta_reward in ("discriminator", "constant", "l2", "l2_state"),
-            f"theta_reward must be discriminator, constant, l2 or l2_state, got {self.theta_reward!r}",
+            self.theta_reward in ("discriminator", "posterior", "constant", "l2", "l2_state"),
+            f"theta_reward must be discriminator, posterior, constant, l2 or l2_state, got {self.theta_reward!r}",
         )
         _check(self.l2_sigma > 0, f"l2_sigma must be > 0, got {self.l2_sigma}")
         _check(

@@ -123,19 +123,33 @@ class Discriminator:
         ``goalless_log_q`` in place of log q on masked views, see ``DiscConfig.goalless_log_q``).
         ``explore`` (π_μ's reward): plus ``disagreement_bonus`` × the ensemble's disagreement, and
         with ``density_lambda`` λ < 1, λ·(that) + (λ − 1)·log q_ν(view)."""
-        logq = jnp.take_along_axis(self.log_probs(params, view), skill[..., None], axis=-1)[..., 0]
-        if self.config.log_q_floor is not None:
-            logq = jnp.maximum(logq, self.config.log_q_floor)
-        m = self.mask(view, goalless_on)
-        if m is not None:
-            logq = jnp.where(m, logq, self.config.goalless_log_q)
-        r = logq + jnp.log(float(self.num_skills))
+        logq = jnp.take_along_axis(self._floored(self.log_probs(params, view)), skill[..., None], axis=-1)[..., 0]
+        r = self._goalless(logq, view, goalless_on) + jnp.log(float(self.num_skills))
         if explore and self.config.disagreement_bonus > 0:
             r = r + self.config.disagreement_bonus * self.disagreement(params, view)
         if explore and self.with_density:
             lam = self.config.density_lambda
             r = lam * r + (lam - 1.0) * self.log_density(params, view)
         return r
+
+    def _floored(self, logq):
+        return logq if self.config.log_q_floor is None else jnp.maximum(logq, self.config.log_q_floor)
+
+    def _goalless(self, logq, view, goalless_on):
+        m = self.mask(view, goalless_on)
+        return logq if m is None else jnp.where(m, logq, self.config.goalless_log_q)
+
+    def posterior_reward(self, params, view, goal_view, goalless_on=None) -> jax.Array:
+        """Σ_ω q_φ(ω|goal_view)·[log q_φ(ω|view) − log p(ω)] ``[...]``: π_θ's reward averaged over
+        the skills q_φ gives the goal's own view, instead of read at the one skill ω that rendered
+        it (``theta_reward="posterior"``). Where q_φ(·|goal view) is p(ω|g) this is the same
+        objective E[log q_φ(ω|s̃')] with ω integrated out; and since a cross-entropy is never
+        below the entropy (Gibbs), it is highest where q_φ(·|view) = q_φ(·|goal view), i.e. at
+        views q_φ cannot tell from the goal's, however the skills share them. The weights carry no
+        gradient; log q floored and views at no goal scored as in :meth:`reward`."""
+        w = jax.lax.stop_gradient(jnp.exp(self.log_probs(params, goal_view)))
+        logq = jnp.sum(w * self._floored(self.log_probs(params, view)), axis=-1)
+        return self._goalless(logq, view, goalless_on) + jnp.log(float(self.num_skills))
 
     def loss(self, params, view, skill, goalless_on=None):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in

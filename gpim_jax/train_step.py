@@ -453,6 +453,9 @@ class GPIM:
             reward = -self.env.goal_distance(b["next_view"], b["goal_view"])
         elif self.config.theta_reward == "l2_state":  # the paper's L2 Distance, on whole observations
             reward = -jnp.sum(jnp.square(b["next_obs"] - b["goal_obs"]), -1) / self.config.l2_sigma
+        elif self.config.theta_reward == "posterior":  # averaged over q_φ(·|goal view), not read at ω
+            reward = self.disc.posterior_reward(disc_params, self.disc_view(b["next_view"], b.get("t")),
+                                                self.disc_view(b["goal_view"], b.get("t")), goalless_on)
         else:
             reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
                                       goalless_on=goalless_on)
@@ -553,10 +556,14 @@ class GPIM:
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
                                                         skill[None],
                                                         goalless_on=self.goalless_on(state.env_steps, skill)).mean()
-        metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
-                                                           theta_skill[None],
-                                                           goalless_on=self.goalless_on(state.env_steps,
-                                                                                        theta_skill)).mean()
+        theta_on = self.goalless_on(state.env_steps, theta_skill)
+        if cfg.theta_reward == "posterior":
+            gv = theta_views if self.trajectory_goals else jnp.broadcast_to(theta_views[None], theta_traj.next_view.shape)
+            metrics["theta/rollout_reward"] = self.disc.posterior_reward(
+                disc.params, self.disc_view(theta_traj.next_view), self.disc_view(gv), theta_on).mean()
+        else:
+            metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
+                                                               theta_skill[None], goalless_on=theta_on).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
         if cfg.disc.ensemble > 1:
             metrics["disc_disagreement"] = self.disc.disagreement(

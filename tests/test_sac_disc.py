@@ -138,6 +138,50 @@ def test_goalless_views_get_a_fixed_reward_and_no_discriminator_gradient():
                                float(plain.loss(st.params, views, skill)[0]), rtol=1e-6)
 
 
+def test_posterior_reward_known_values_gibbs_and_reduction_to_the_skill_reward():
+    """theta_reward "posterior": Σ_ω q(ω|goal view)·[log q(ω|view) + log K]. By hand; never higher
+    at another view than at the goal's own (cross-entropy ≥ entropy); equal to the skill reward
+    where q(·|goal view) is one-hot; floor and goalless score as in ``reward``; the weights carry
+    no gradient."""
+    from gpim_jax.config import DiscConfig
+    from gpim_jax.discriminator import Discriminator
+
+    K = 4
+    disc = Discriminator(DiscConfig(hidden=16), K, (0.0, 0.0), (10.0, 10.0))
+    params = jax.tree_util.tree_map(lambda x: 3.0 * x, disc.init(jax.random.PRNGKey(0)).params)
+    views = jax.random.uniform(jax.random.PRNGKey(1), (64, 2), minval=0.0, maxval=10.0)
+    goals = jax.random.uniform(jax.random.PRNGKey(2), (64, 2), minval=0.0, maxval=10.0)
+    lp_v, lp_g = np.asarray(disc.log_probs(params, views)), np.asarray(disc.log_probs(params, goals))
+    want = (np.exp(lp_g) * lp_v).sum(-1) + np.log(K)
+    got = np.asarray(disc.posterior_reward(params, views, goals))
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+    # Gibbs: for every goal, the goal's own view scores at least as high as any of the 64 views
+    cross = np.asarray(jax.vmap(lambda g: disc.posterior_reward(params, views, jnp.broadcast_to(g, views.shape)))(goals))
+    own = np.asarray(disc.posterior_reward(params, goals, goals))
+    assert (cross <= own[:, None] + 1e-5).all() and (cross < own[:, None] - 1e-2).any()
+    # a one-hot posterior: the skill reward of its skill (sharpen q by scaling the logits' layer)
+    sharp = jax.tree_util.tree_map(lambda x: 40.0 * x, params)
+    skill = jnp.argmax(disc.log_probs(sharp, goals), -1)
+    assert float(jnp.exp(disc.log_probs(sharp, goals)).max(-1).min()) > 0.999
+    np.testing.assert_allclose(np.asarray(disc.posterior_reward(sharp, views, goals)),
+                               np.asarray(disc.reward(sharp, views, skill)), rtol=1e-3, atol=1e-2)
+    # the floor bounds it below; views at no goal get the goalless score
+    informative = lambda v: v[..., 0] < 5.0  # noqa: E731
+    fl = Discriminator(DiscConfig(hidden=16, log_q_floor=-1.0, goalless_log_q=-3.0), K, (0.0, 0.0), (10.0, 10.0),
+                       informative=informative)
+    r = np.asarray(fl.posterior_reward(sharp, views, goals))
+    keep = np.asarray(informative(views))
+    want = (np.exp(np.asarray(disc.log_probs(sharp, goals))) * np.maximum(np.asarray(disc.log_probs(sharp, views)), -1.0)).sum(-1) + np.log(K)
+    np.testing.assert_allclose(r[keep], want[keep], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(r[~keep], -3.0 + np.log(K), rtol=1e-6)
+    # the weights are constants: the gradient is that of Σ w·log q(·|view) with w held fixed
+    w = jnp.exp(disc.log_probs(params, goals))
+    g1 = jax.grad(lambda p: disc.posterior_reward(p, views, goals).sum())(params)
+    g2 = jax.grad(lambda p: (w * disc.log_probs(p, views)).sum())(params)
+    for a, b in zip(jax.tree_util.tree_leaves(g1), jax.tree_util.tree_leaves(g2)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+
+
 def test_target_bound_clips_the_critic_target():
     """``sac.target_bound`` B: the critic regresses on clip(r + γ V(s'), −B, B), so a reward far
     above B gives the loss against B exactly, and Q learnt on it settles at B, not at r/(1−γ)."""

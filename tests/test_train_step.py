@@ -77,6 +77,28 @@ def test_l2_baseline_reward_is_minus_the_normalised_distance_to_the_goal():
     np.testing.assert_allclose(np.asarray(tr.reward), [-0.5, 0.0, -1.0], atol=1e-6)
 
 
+def test_posterior_reward_reads_the_goal_view_and_ignores_the_skill():
+    """theta_reward "posterior": π_θ's batch reward is the discriminator's posterior reward of
+    (next view, goal view), whatever skill label the transition carries; one train step runs."""
+    cfg = tiny_config(goal_render="state", theta_reward="posterior")
+    env = make_env("nav2d")
+    gpim = GPIM(cfg, env)
+    state = init_state(cfg, env)
+    nv = jnp.array([[1.0, 1.0], [5.0, 5.0], [9.0, 2.0]])
+    gv = jnp.array([[4.0, 5.0], [5.0, 5.0], [6.0, 8.0]])
+    b = {"obs": jnp.zeros((3, env.observation_size)), "action": jnp.zeros((3, 2)), "done": jnp.zeros(3),
+         "next_obs": jnp.zeros((3, env.observation_size)), "next_view": nv, "goal_view": gv}
+    r0 = gpim.theta_batch(state.disc.params, {**b, "skill": jnp.zeros(3, jnp.int32)}).reward
+    r3 = gpim.theta_batch(state.disc.params, {**b, "skill": jnp.full(3, 3, jnp.int32)}).reward
+    np.testing.assert_array_equal(np.asarray(r0), np.asarray(r3))
+    np.testing.assert_allclose(np.asarray(r0), np.asarray(gpim.disc.posterior_reward(state.disc.params, nv, gv)),
+                               rtol=1e-6)
+    plain = GPIM(tiny_config(goal_render="state"), env).theta_batch(state.disc.params, {**b, "skill": jnp.zeros(3, jnp.int32)})
+    assert not np.allclose(np.asarray(plain.reward), np.asarray(r0))
+    _, m = jax.jit(make_train_step(cfg, env))(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
+
+
 def test_l2_state_baseline_reward_and_the_goal_states_it_reads():
     """theta_reward l2_state: r̃ = −‖s̃' − s'_g‖² / σ on whole observations, where s'_g is the
     observation g_t was rendered from: π_μ's s_{t+1} (lockstep and sequential rollouts alike)."""
