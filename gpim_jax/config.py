@@ -60,6 +60,10 @@ class SACConfig:
     # (0: off). Every skill then starts by moving toward the object it prefers, instead of all
     # skills starting as the same random walk (measured without it: q_φ at chance for ~0.8M steps).
     attention_toward: float = 0.0
+    # object_attention for π_θ only; π_μ keeps the plain or goal_linear networks (its goal is the
+    # one-hot skill, for which goal_linear's one head per skill forms skills faster than attention:
+    # session 8). attention_toward then applies to π_θ's actor.
+    theta_object_attention: bool = False
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
     # too; the clip stops a critic that bootstraps from its own overestimates from running away
@@ -78,8 +82,10 @@ class SACConfig:
                f"sac.target_bound must be > 0 or null, got {self.target_bound}")
         _check(not (self.goal_linear and self.object_attention),
                "sac.goal_linear and sac.object_attention exclude each other (set one)")
-        _check(self.attention_toward == 0 or self.object_attention,
-               "sac.attention_toward needs sac.object_attention")
+        _check(self.attention_toward == 0 or self.object_attention or self.theta_object_attention,
+               "sac.attention_toward needs sac.object_attention or sac.theta_object_attention")
+        _check(not (self.object_attention and self.theta_object_attention),
+               "sac.object_attention (both policies) and sac.theta_object_attention (π_θ only) exclude each other")
 
 
 @dataclasses.dataclass(frozen=True)

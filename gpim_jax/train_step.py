@@ -112,7 +112,7 @@ class GPIM:
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
         obs_size = int(self.env.observation_size)
         mu_encoder, encoder = IdentityEncoder(), make_goal_encoder(cfg, self.env, mode)
-        attention = cfg.sac.object_attention
+        attention = cfg.sac.object_attention or cfg.sac.theta_object_attention
         fusable = not self.env.discrete_actions and isinstance(encoder, IdentityEncoder) and not attention
         if cfg.fuse_updates == "on" and not fusable:
             raise ConfigError("fuse_updates on needs continuous actions, vector goals read as they are "
@@ -148,10 +148,15 @@ class GPIM:
             object.__setattr__(self, "pair_sac", SAC(cfg.sac, self.env.action_size, IdentityEncoder(), obs_size))
         object.__setattr__(self, "fuse", fuse)
         # π_μ's goal features are the one-hot skill (width K): no mask, each skill its own preferences
-        object.__setattr__(self, "mu_sac", sac_cls(cfg.sac, self.env.action_size, mu_encoder, obs_size,
-                                                     object_slots=slots))
+        mu_cfg, theta_cfg = cfg.sac, cfg.sac
+        if cfg.sac.theta_object_attention:  # π_θ alone attends; π_μ keeps its networks
+            mu_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, attention_toward=0.0)
+            theta_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, goal_linear=False,
+                                            object_attention=True)
+        object.__setattr__(self, "mu_sac", sac_cls(mu_cfg, self.env.action_size, mu_encoder, obs_size,
+                                                     object_slots=slots if mu_cfg.object_attention else None))
         object.__setattr__(self, "theta_sac",
-                           sac_cls(cfg.sac, self.env.action_size, encoder, obs_size,
+                           sac_cls(theta_cfg, self.env.action_size, encoder, obs_size,
                                    object_slots=slots, goal_mask=theta_mask))
         lockstep = cfg.lockstep_rollouts == "on" or (
             cfg.lockstep_rollouts == "auto" and cfg.goal_mode == "trajectory" and not cfg.overlap_rollouts

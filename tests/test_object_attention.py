@@ -154,6 +154,27 @@ def test_an_object_attention_train_step_runs_and_is_finite(env):
     assert state.mu.params["actor"]["params"]["ObjectAttention_0"]["A"].shape == (cfg.num_skills, 4)
 
 
+def test_theta_object_attention_gives_pi_theta_alone_the_attention(env):
+    """sac.theta_object_attention: π_θ's actor and critics attend over the objects (with the env's
+    mask and attention_toward); π_μ keeps the preset's goal-linear heads and no toward prior."""
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
+                                                  "sac": {"theta_object_attention": True, "attention_toward": 10.0}})
+    gpim = GPIM(cfg, env)
+    assert gpim.mu_sac.config.goal_linear and not gpim.mu_sac.config.object_attention
+    assert gpim.mu_sac.slots is None and gpim.mu_sac.config.attention_toward == 0.0
+    assert gpim.theta_sac.slots == env.object_slots and gpim.theta_sac.goal_mask == env.goal_object_mask("code")
+    assert gpim.theta_sac.config.attention_toward == 10.0 and not gpim.theta_sac.config.goal_linear
+    state = gpim.init(jax.random.PRNGKey(0))
+    state, m = jax.jit(gpim.train_step)(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
+    assert set(state.theta.params["critic"]["params"]) == {"ObjectAttention_0", "ObjectAttention_1"}
+    assert "ObjectAttention_0" not in state.mu.params["actor"]["params"]
+    with pytest.raises(ConfigError, match="exclude each other"):
+        SACConfig(object_attention=True, theta_object_attention=True)
+    with pytest.raises(ConfigError, match="attention_toward needs"):
+        SACConfig(attention_toward=1.0)
+
+
 def test_discrete_sac_with_object_attention_is_order_invariant_and_finite():
     slots = (2, 3, 2, 4)  # agent (2), then 3 objects of offset (2) + features (4)
     sac = DiscreteSAC(SACConfig(hidden=16, object_attention=True), 5, state_size=20, object_slots=slots)
