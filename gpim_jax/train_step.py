@@ -199,6 +199,13 @@ class GPIM:
             t = jnp.broadcast_to(t, view.shape[:-1])
         return jnp.concatenate([view, t[..., None].astype(view.dtype)], axis=-1)
 
+    def goal_disc_view(self, goal_views, t=None):
+        """What q_φ scores of the states goals were rendered from: g_t = Render(s_{t+1}) carries
+        π_θ's step index ``t`` (trajectory goals); g = Render(s_T) carries T (final goals)."""
+        if self.config.disc.time_input and not self.trajectory_goals:
+            t = jnp.full(goal_views.shape[:-1], self.T, jnp.int32)
+        return self.disc_view(goal_views, t)
+
     def skill_obs(self, obs, skill) -> Obs:
         return Obs(state=obs, goal=jax.nn.one_hot(skill, self.config.num_skills))
 
@@ -460,7 +467,7 @@ class GPIM:
             reward = -jnp.sum(jnp.square(b["next_obs"] - b["goal_obs"]), -1) / self.config.l2_sigma
         elif self.config.theta_reward == "posterior":  # averaged over q_φ(·|goal view), not read at ω
             reward = self.disc.posterior_reward(disc_params, self.disc_view(b["next_view"], b.get("t")),
-                                                self.disc_view(b["goal_view"], b.get("t")), goalless_on)
+                                                self.goal_disc_view(b["goal_view"], b.get("t")), goalless_on)
         else:
             reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
                                       goalless_on=goalless_on)
@@ -563,9 +570,8 @@ class GPIM:
                                                         goalless_on=self.goalless_on(state.env_steps, skill)).mean()
         theta_on = self.goalless_on(state.env_steps, theta_skill)
         if cfg.theta_reward == "posterior":
-            gv = theta_views if self.trajectory_goals else jnp.broadcast_to(theta_views[None], theta_traj.next_view.shape)
-            metrics["theta/rollout_reward"] = self.disc.posterior_reward(
-                disc.params, self.disc_view(theta_traj.next_view), self.disc_view(gv), theta_on).mean()
+            metrics["theta/rollout_reward"] = self.disc.posterior_reward(  # final goals: [B] broadcast over T
+                disc.params, self.disc_view(theta_traj.next_view), self.goal_disc_view(theta_views), theta_on).mean()
         else:
             metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
                                                                theta_skill[None], goalless_on=theta_on).mean()

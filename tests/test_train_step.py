@@ -3,6 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import make_env
+from gpim_jax.config import DiscConfig
 from gpim_jax.train_step import GPIM, init_state, make_train_step
 from tests.conftest import tiny_config
 
@@ -96,6 +97,19 @@ def test_posterior_reward_reads_the_goal_view_and_ignores_the_skill():
     plain = GPIM(tiny_config(goal_render="state"), env).theta_batch(state.disc.params, {**b, "skill": jnp.zeros(3, jnp.int32)})
     assert not np.allclose(np.asarray(plain.reward), np.asarray(r0))
     _, m = jax.jit(make_train_step(cfg, env))(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
+    # with disc.time_input and final goals, the goal's view is scored at its own step T, not at π_θ's t
+    tcfg = tiny_config(goal_render="state", theta_reward="posterior", disc=DiscConfig(time_input=True))
+    tg = GPIM(tcfg, env)
+    tstate = init_state(tcfg, env)
+    t = jnp.array([1, 5, 20], jnp.int32)
+    r = tg.theta_batch(tstate.disc.params, {**b, "skill": jnp.zeros(3, jnp.int32), "t": t}).reward
+    T = jnp.full(3, env.episode_length, jnp.int32)
+    want = tg.disc.posterior_reward(tstate.disc.params, tg.disc_view(nv, t), tg.disc_view(gv, T))
+    np.testing.assert_allclose(np.asarray(r), np.asarray(want), rtol=1e-6)
+    wrong = tg.disc.posterior_reward(tstate.disc.params, tg.disc_view(nv, t), tg.disc_view(gv, t))
+    assert not np.allclose(np.asarray(r), np.asarray(wrong))
+    _, m = jax.jit(make_train_step(tcfg, env))(tstate)
     assert all(np.isfinite(float(v)) for v in m.values())
 
 
