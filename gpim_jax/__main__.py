@@ -10,7 +10,9 @@ saved config); every other flag overrides one field. Errors in the input are one
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 import sys
 import time
@@ -49,6 +51,34 @@ def _peek(argv: list[str], flag: str) -> Optional[str]:
     return None
 
 
+def _cli(cls, argv: list[str], **kw):
+    """``tyro.cli``, with its boxed multi-line parse errors turned into one ValueError line
+    (help, exit 0, still prints as tyro writes it)."""
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            return tyro.cli(cls, args=argv, **kw)
+    except SystemExit as e:
+        if not e.code:
+            sys.stderr.write(err.getvalue())
+            raise
+        # tyro's message is a titled box of paragraphs split by rules (drawn in unicode, in
+        # ascii or borderless, depending on the terminal): the one after the title names the problem
+        paragraphs = [[]]
+        for line in err.getvalue().splitlines():
+            top = line.lstrip().startswith(("╭", "+-"))  # the top border carries the title
+            line = line.strip().strip("│|").strip()
+            if top:
+                paragraphs[-1].append(line.strip("╭╮─+- "))
+            if top or not line.strip("─-━═╰╯+"):  # a border or a rule ends a paragraph
+                paragraphs.append([])
+            else:
+                paragraphs[-1].append(line)
+        paragraphs = [p for p in paragraphs if p] or [["bad command-line arguments"]]
+        message = paragraphs[1] if len(paragraphs) > 1 else paragraphs[0]
+        raise ValueError(" ".join(message)) from None
+
+
 def _train(argv: list[str]) -> None:
     from gpim_jax import checkpoint
 
@@ -59,7 +89,7 @@ def _train(argv: list[str]) -> None:
         default = checkpoint.read_config(Path(run_dir))
     else:
         default = preset(_peek(argv, "--env") or "nav2d")
-    args = tyro.cli(TrainArgs, args=argv, default=TrainArgs(config=default), prog="gpim_jax train")
+    args = _cli(TrainArgs, argv, default=TrainArgs(config=default), prog="gpim_jax train")
     cfg = args.config
     if args.resume and cfg.env != default.env:
         raise ValueError(f"--env {cfg.env} does not match the run's env {default.env}")
@@ -74,7 +104,7 @@ def _train(argv: list[str]) -> None:
 
 def _evaluate(argv: list[str]) -> None:
 
-    args = tyro.cli(EvaluateArgs, args=argv, prog="gpim_jax evaluate")
+    args = _cli(EvaluateArgs, argv, prog="gpim_jax evaluate")
     from gpim_jax.api import evaluate_goal_file
 
     result = evaluate_goal_file(args.run_dir, args.goals, seed=args.seed)

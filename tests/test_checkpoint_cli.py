@@ -160,3 +160,17 @@ def test_cli_resume_continues_the_run(trained_run, tmp_path, capsys):
     assert int(after.theta.critic_opt_state[0].count) == int(after.train_steps) * cfg.updates_per_step
     # the buffer came back too: 8 steps x 80 transitions fill all 400 slots (a fresh one would hold 320)
     assert int(before.mu_buffer.size) == 320 and int(after.mu_buffer.size) == 400
+
+
+@pytest.mark.parametrize("flags, starts", [
+    (["--sac.bogus", "3"], "error: Unrecognized options: --sac.bogus"),
+    (["--sac.lr", "abc"], "error: Error parsing --sac.lr"),
+    (["--theta-reward", "foo"], "error: invalid choice 'foo' for argument '--theta-reward'"),
+])
+def test_bad_flags_are_one_line_errors(capsys, tmp_path, flags, starts):
+    # tyro's boxed, multi-line parse errors come out as one line, exit 2, and no run dir is made
+    run_dir = tmp_path / "run"
+    assert main(["train", "--env", "nav2d", "--run-dir", str(run_dir), *flags]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warp" not in ln]
+    assert len(err) == 1 and err[0].startswith(starts), err
+    assert not run_dir.exists()
