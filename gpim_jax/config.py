@@ -202,6 +202,15 @@ class GPIMConfig:
     theta_reward: Literal["discriminator", "posterior", "constant", "l2", "l2_state"] = "discriminator"
     l2_sigma: float = 1.0  # σ of theta_reward "l2_state" (the paper's σ_pixel)
     holdout_goals: str = ""  # a goal set of the env that π_θ never trains on (e.g. "blue_circle")
+    # The fraction of each π_θ SAC batch drawn from π_μ's replay buffer instead of π_θ's (0: off).
+    # π_μ's transitions, relabelled with the goal of their own episode (g = Render(s_T), its last
+    # view, stored as "final_view" with each π_μ item), are valid off-policy data for π_θ: both
+    # start from p_0 in the same env. They show π_θ's critic goals reached, including goals π_θ
+    # does not reach itself yet (an exploration gap; colour-shape). Items whose goal the env says
+    # is no goal (goal_valid) or that lies in holdout_goals are not used: π_θ's own stay there.
+    # Final goals only (with trajectory goals π_μ's own g_t = Render(s_{t+1}) would be each item's
+    # own next view: every relabelled step on its goal).
+    theta_mu_share: float = 0.0
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     buffer_size: int = 100_000  # transitions per policy
@@ -260,6 +269,15 @@ class GPIMConfig:
             f"theta_reward must be discriminator, posterior, constant, l2 or l2_state, got {self.theta_reward!r}",
         )
         _check(self.l2_sigma > 0, f"l2_sigma must be > 0, got {self.l2_sigma}")
+        _check(0.0 <= self.theta_mu_share < 1.0, f"theta_mu_share must be in [0, 1), got {self.theta_mu_share}")
+        if self.theta_mu_share:
+            _check(self.goal_mode == "final",
+                   "theta_mu_share needs goal_mode final (π_μ's items are relabelled with their episode's final view)")
+            _check(self.theta_reward != "l2_state",
+                   "theta_mu_share excludes theta_reward l2_state (π_μ's items carry no goal_obs)")
+            _check(self.mu_share_items >= 1,
+                   f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
+                   "rounds to 0 items (use a larger share or 0)")
         _check(
             self.theta_reward != "l2_state" or (self.goal_mode == "trajectory" and not self.overlap_rollouts),
             "theta_reward l2_state needs goal_mode trajectory and overlap_rollouts off "
@@ -300,6 +318,14 @@ class GPIMConfig:
         for field, value in (("num_envs", self.num_envs), ("sac.batch_size", self.sac.batch_size),
                              ("buffer_size", self.buffer_size)):
             _check(value % shards == 0, f"{field} {value} is not divisible by {name}")
+        _check(self.mu_share_items % shards == 0,
+               f"theta_mu_share {self.theta_mu_share} x sac.batch_size {self.sac.batch_size} = "
+               f"{self.mu_share_items} π_μ items is not divisible by {name}")
+
+    @property
+    def mu_share_items(self) -> int:
+        """n = round(theta_mu_share · sac.batch_size): π_θ batch rows that may take π_μ items."""
+        return int(round(self.theta_mu_share * self.sac.batch_size))
 
     # -- derived --------------------------------------------------------------------------
     def env_steps_per_train_step(self, episode_length: int) -> int:

@@ -11,7 +11,9 @@ One ``train_step(state) -> (state, metrics)``:
    again when a batch is sampled);
 6. ``updates_per_step`` times: a SAC update of π_μ on r = log q_φ(ω|s_{t+1}) − log p(ω), an SGD
    step of q_φ maximising log q_φ(ω|s_{t+1}) on π_μ's data, and a SAC update of π_θ on
-   r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ.
+   r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ. With
+   ``config.theta_mu_share`` some rows of π_θ's batch are π_μ's transitions relabelled with the
+   goal of their own episode (:meth:`GPIM.mu_as_theta`).
 
 Two exact shortcuts, on where they apply: with trajectory goals, steps 2–4 run as one lockstep
 scan (π_θ one env step behind π_μ, ``rollout_lockstep``); with vector goals, step 6's two SAC
@@ -209,7 +211,8 @@ class GPIM:
     def skill_obs(self, obs, skill) -> Obs:
         return Obs(state=obs, goal=jax.nn.one_hot(skill, self.config.num_skills))
 
-    def _mu_item(self):
+    def _step_item(self):
+        """What every replay item holds (both policies): one transition and its skill."""
         o, a, d = self.env.observation_size, self.env.action_size, self.env.view_size
         f = jnp.zeros
         item = {"obs": f((o,)), "skill": jnp.zeros((), jnp.int32), "action": f((a,)),
@@ -218,8 +221,14 @@ class GPIM:
             item["t"] = jnp.zeros((), jnp.int32)  # step index of next_obs, 1..T
         return item
 
+    def _mu_item(self):
+        item = self._step_item()
+        if self.config.theta_mu_share:  # the view of that π_μ episode's s_T: its goal for π_θ
+            item["final_view"] = jnp.zeros((self.env.view_size,))
+        return item
+
     def _theta_item(self):
-        item = self._mu_item()
+        item = self._step_item()
         item["goal_view"] = jnp.zeros((self.env.view_size,))
         if self.trajectory_goals:
             item["next_goal_view"] = jnp.zeros((self.env.view_size,))
@@ -425,6 +434,14 @@ class GPIM:
             items["t"] = flat(jnp.broadcast_to(jnp.arange(1, T + 1, dtype=jnp.int32)[:, None], (T, B)))
         return items
 
+    def mu_items(self, traj: Trajectory, skill):
+        """π_μ's replay items; with ``config.theta_mu_share`` each also carries ``final_view``,
+        its episode's last next_view (what g = Render(s_T) is rendered from), broadcast over T."""
+        items = self._items(traj, skill)
+        if self.config.theta_mu_share:
+            items["final_view"] = self.flatten(jnp.broadcast_to(traj.next_view[-1][None], traj.next_view.shape))
+        return items
+
     def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None):
         """π_θ's replay items; ``goal_obs [T, B, o]``: the observations the goals were rendered
         from (π_μ's s_{t+1}; stored for ``theta_reward="l2_state"`` only)."""
@@ -439,6 +456,32 @@ class GPIM:
         else:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
         return items
+
+    def mu_as_theta(self, theta_b, mu_b):
+        """``config.theta_mu_share``: π_θ's sampled batch ``theta_b`` (``batch_size`` items) with
+        rows replaced by π_μ's sampled items ``mu_b`` (n items, sampled with n/S per buffer
+        block), relabelled as π_θ items whose goal is their own episode's final view
+        (goal_view = final_view; the skill stays π_μ's, the one that reached it). An item replaces
+        a row only where its goal is allowed (``env.goal_valid`` and not in
+        ``config.holdout_goals``, as in :meth:`hold_out`); elsewhere π_θ's own item stays.
+        Replaced rows: the first n/S of each of the S blocks of ``theta_b`` (the first n when
+        S = 1), so each block's rows come from the same buffer block (and device).
+        Returns ``(batch, used bool[n])``."""
+        final = mu_b["final_view"]
+        used = self.env.goal_valid(final)
+        if self.config.holdout_goals:
+            used = used & ~self.env.in_goal_set(final, self.config.holdout_goals)
+        relabelled = {k: final if k == "goal_view" else mu_b[k] for k in theta_b}
+        s, n = self.num_shards, used.shape[0]
+
+        def merge(th, mu):
+            blocks = th.reshape((s, th.shape[0] // s) + th.shape[1:])
+            head = blocks[:, : n // s].reshape((n,) + th.shape[1:])
+            head = jnp.where(used.reshape((n,) + (1,) * (th.ndim - 1)), mu.astype(th.dtype), head)
+            blocks = jnp.concatenate([head.reshape((s, n // s) + th.shape[1:]), blocks[:, n // s:]], axis=1)
+            return blocks.reshape(th.shape)
+
+        return {k: merge(theta_b[k], relabelled[k]) for k in theta_b}, used
 
     def goalless_on(self, env_steps, skill):
         """Whether ``disc.goalless_log_q`` scores skill ω's views at no goal yet (shaped like
@@ -532,7 +575,7 @@ class GPIM:
             theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
             pending = (None, None)
 
-        mu_buffer = buffer_add(state.mu_buffer, self._items(mu_traj, skill))
+        mu_buffer = buffer_add(state.mu_buffer, self.mu_items(mu_traj, skill))
         # (trajectory goals: g_t = Render(s_{t+1}), rendered from π_μ's next_obs at t)
         goal_obs = mu_traj.next_obs if self.trajectory_goals else None
         theta_buffer = buffer_add(state.theta_buffer,
@@ -547,6 +590,11 @@ class GPIM:
             # q_φ: one SGD step on π_μ's data only
             disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
             tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
+            share_m = {}
+            if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own final goal
+                mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
+                tb, used = self.mu_as_theta(tb, mu_b)
+                share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
             theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(state.env_steps, tb["skill"]))
             # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
             if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
@@ -555,7 +603,7 @@ class GPIM:
                 mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd)
                 theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
             m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
-                 **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean()}
+                 **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean(), **share_m}
             return (mu, theta, disc), m
 
         keys = jax.random.split(k_upd, cfg.updates_per_step)

@@ -1,0 +1,144 @@
+"""config.theta_mu_share: rows of π_θ's SAC batch taken from π_μ's replay, relabelled with the
+goal of their own π_μ episode (g = Render(s_T), stored as ``final_view``)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import tiny_config
+from envs import make_env
+from envs.colour_shape import ABSENT, BLUE_CIRCLE, NUM_COMBOS, combo_index
+from gpim_jax.config import ConfigError
+from gpim_jax.train_step import GPIM, init_state, make_train_call, make_train_step
+
+T = 20  # colour_shape's episode length
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env("colour_shape")
+
+
+def _cfg(**kw):
+    base = dict(env="colour_shape", num_skills=4, num_envs=16, buffer_size=16 * T * 2)
+    base.update(kw)
+    return tiny_config(**base)
+
+
+def test_default_off_keeps_the_buffer_layout_and_the_step(env):
+    cfg = _cfg()
+    assert cfg.theta_mu_share == 0.0
+    gpim = GPIM(cfg, env)
+    state = init_state(cfg, env)
+    assert set(state.mu_buffer.data) == set(gpim._step_item()) and "final_view" not in state.mu_buffer.data
+    assert "final_view" not in state.theta_buffer.data
+    state, m = jax.jit(make_train_step(cfg, env))(state)
+    assert "theta/mu_share_used" not in m
+    assert all(np.isfinite(float(v)) for v in m.values())
+    assert int(state.mu_buffer.size) == 16 * T
+
+
+def test_mu_buffer_holds_each_episodes_final_view(env):
+    cfg = _cfg(theta_mu_share=0.5, updates_per_step=0)
+    gpim = GPIM(cfg, env)
+    state = init_state(cfg, env)
+    assert state.mu_buffer.data["final_view"].shape == (cfg.buffer_capacity(T), env.view_size)
+    # from a rollout: every step of episode b carries that episode's last next_view
+    skill = jnp.arange(16) % 4
+    traj = gpim.rollout_mu(state.mu.params, skill, jax.random.PRNGKey(0))
+    items = gpim.mu_items(traj, skill)
+    final = np.asarray(items["final_view"]).reshape(T, 16, -1)
+    np.testing.assert_array_equal(final, np.broadcast_to(np.asarray(traj.next_view[-1]), final.shape))
+    # in the buffer after a train step (S = 1: slots 0..T·B−1, time-major)
+    state, _ = jax.jit(make_train_step(cfg, env))(state)
+    data = jax.tree_util.tree_map(lambda x: np.asarray(x[: 16 * T]).reshape((T, 16) + x.shape[1:]),
+                                  state.mu_buffer.data)
+    np.testing.assert_array_equal(data["final_view"], np.broadcast_to(data["next_view"][-1], data["final_view"].shape))
+    assert not np.array_equal(data["final_view"], data["next_view"])  # the agents moved: a real check
+
+
+def _batches(env, n_theta, final_views):
+    """A hand-made π_θ batch (rows tagged by their obs) and π_μ items with the given final views
+    (next_view and goal views that differ from them, so that a mix-up shows)."""
+    o, a, d = env.observation_size, env.action_size, env.view_size
+    n = final_views.shape[0]
+    theta_b = {"obs": jnp.arange(n_theta, dtype=jnp.float32)[:, None] * jnp.ones((1, o)),
+               "skill": jnp.full((n_theta,), 3, jnp.int32), "action": jnp.zeros((n_theta, a)),
+               "next_obs": jnp.zeros((n_theta, o)), "next_view": jnp.full((n_theta, d), 7.0),
+               "done": jnp.zeros((n_theta,)),
+               "goal_view": env.view_of_combo(jnp.full((n_theta,), combo_index("red", "square")))}
+    mu_b = {"obs": -1.0 - jnp.arange(n, dtype=jnp.float32)[:, None] * jnp.ones((1, o)),
+            "skill": jnp.arange(n, dtype=jnp.int32) % 3, "action": jnp.ones((n, a)),
+            "next_obs": jnp.ones((n, o)), "next_view": jnp.full((n, d), 9.0),
+            "done": jnp.ones((n,)), "final_view": final_views}
+    return theta_b, mu_b
+
+
+def _final_views(env):
+    """8 π_μ final views: valid goals, one blue circle (held out) and two at no object."""
+    red_circle, blue_square = combo_index("red", "circle"), combo_index("blue", "square")
+    views = env.view_of_combo(jnp.array([red_circle, blue_square, BLUE_CIRCLE, red_circle,
+                                         blue_square, red_circle, blue_square, red_circle]))
+    views = views.at[3].set(jnp.full((NUM_COMBOS,), 3.0))  # at no object: no goal
+    views = views.at[6].set(jnp.array([ABSENT, 0.8, ABSENT, 2.0]))  # nearest 0.8 > touch radius
+    return views, np.array([True, True, False, False, True, True, False, True])
+
+
+def test_mu_as_theta_relabels_allowed_rows_only(env):
+    gpim = GPIM(_cfg(theta_mu_share=0.5, holdout_goals="blue_circle"), env)  # n = 8 of 16
+    final, allowed = _final_views(env)
+    theta_b, mu_b = _batches(env, 16, final)
+    out, used = jax.jit(gpim.mu_as_theta)(theta_b, mu_b)
+    np.testing.assert_array_equal(np.asarray(used), allowed)
+    out = jax.tree_util.tree_map(np.asarray, out)
+    assert set(out) == set(theta_b)  # π_θ's format: no final_view
+    rows = np.flatnonzero(allowed)
+    kept = np.setdiff1d(np.arange(16), rows)
+    np.testing.assert_array_equal(out["goal_view"][rows], np.asarray(final)[rows])  # the episode's final view
+    for k in ("obs", "skill", "action", "next_obs", "next_view", "done"):
+        np.testing.assert_array_equal(out[k][rows], np.asarray(mu_b[k])[rows], err_msg=k)
+        np.testing.assert_array_equal(out[k][kept], np.asarray(theta_b[k])[kept], err_msg=k)
+    np.testing.assert_array_equal(out["goal_view"][kept], np.asarray(theta_b["goal_view"])[kept])
+    # without the hold-out the blue circle (row 2) is used too
+    gpim = GPIM(_cfg(theta_mu_share=0.5), env)
+    _, used = jax.jit(gpim.mu_as_theta)(theta_b, mu_b)
+    np.testing.assert_array_equal(np.asarray(used), allowed | (np.arange(8) == 2))
+
+
+def test_mu_as_theta_with_two_buffer_blocks_replaces_each_blocks_head(env):
+    cfg = _cfg(theta_mu_share=0.5, holdout_goals="blue_circle", data_shards=2, data_parallel="off")
+    gpim = GPIM(cfg, env)
+    assert gpim.num_shards == 2
+    final, allowed = _final_views(env)
+    theta_b, mu_b = _batches(env, 16, final)
+    out, _ = jax.jit(gpim.mu_as_theta)(theta_b, mu_b)
+    # block 0 (rows 0..7) takes μ items 0..3 at rows 0..3, block 1 (rows 8..15) items 4..7 at rows 8..11
+    rows = np.concatenate([np.arange(4), 8 + np.arange(4)])
+    want = np.asarray(theta_b["obs"][:, 0]).copy()
+    want[rows[allowed]] = np.asarray(mu_b["obs"][:, 0])[allowed]
+    np.testing.assert_array_equal(np.asarray(out["obs"][:, 0]), want)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(theta_mu_share=1.0), "theta_mu_share must be in"),
+    (dict(theta_mu_share=-0.1), "theta_mu_share must be in"),
+    (dict(theta_mu_share=0.5, goal_mode="trajectory"), "theta_mu_share needs goal_mode final"),
+    (dict(theta_mu_share=0.5, theta_reward="l2_state"), "theta_mu_share excludes theta_reward l2_state"),
+    (dict(theta_mu_share=0.01), "rounds to 0 items"),  # of a batch of 16
+    (dict(theta_mu_share=5 / 16, data_shards=2), "theta_mu_share .* not divisible by data_shards 2"),
+])
+def test_config_errors_name_the_field(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        _cfg(**kw)
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(fuse_updates="off", overlap_rollouts=True, data_shards=2, data_parallel="off")],
+                         ids=["fuse", "unfused_overlap_2shards"])
+def test_train_call_with_mu_share_is_finite_and_uses_mu_items(env, kw):
+    cfg = _cfg(theta_mu_share=0.5, holdout_goals="blue_circle", theta_reward="posterior", **kw)
+    assert GPIM(cfg, env).fuse == (not kw)
+    state = init_state(cfg, env)
+    state, m = make_train_call(cfg, env)(state)  # 2 train steps of 2 updates
+    assert all(np.isfinite(float(v)) for v in m.values()), m
+    assert 0.0 < float(m["theta/mu_share_used"]) <= 0.5
