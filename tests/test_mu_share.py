@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import tiny_config
+from tests.conftest import tiny_config
 from envs import make_env
 from envs.colour_shape import ABSENT, BLUE_CIRCLE, NUM_COMBOS, combo_index
 from gpim_jax.config import ConfigError
