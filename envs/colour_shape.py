@@ -104,11 +104,19 @@ class ColourShapeNav(GoalEnv):
     # 3.84M: 0.38/0.52/0.66 without the switch, 0.54/0.60/0.72 with it; at 7.68M with it
     # 0.68/0.64/0.70 (session 11).
     # sac.object_attention instead (session 8): 0.38, and 0.04 on held-out blue-circle goals (0.16 here).
+    # Session 13: skills released one by one (goalless_stagger 1M), π_θ's reward averaged over
+    # q_φ's posterior of the goal (theta_reward posterior) and a quarter of π_θ's batch from π_μ's
+    # replay relabelled with its own final goal (theta_mu_share 0.25): seeds 0/1 reach 0.98/0.96 at
+    # 7.68M where the same without theta_mu_share gave 0.80/0.72; success ≥ 0.9 from ~3M env steps,
+    # so the preset stops at 5.12M.
     preset = {
         "num_skills": NUM_COMBOS,
-        "total_env_steps": 7_680_000,
+        "total_env_steps": 5_120_000,
         "eval_every": 40,
-        "disc": {"log_q_floor": -5.0, "goalless_log_q": -5.0, "goalless_after": 1_500_000},
+        "theta_reward": "posterior",
+        "theta_mu_share": 0.25,
+        "disc": {"log_q_floor": -5.0, "goalless_log_q": -5.0, "goalless_after": 1_500_000,
+                 "goalless_stagger": 1_000_000},
         "sac": {"alpha": 0.05, "discount": 0.9, "hidden": 64, "batch_size": 128, "goal_linear": True},
     }
 
