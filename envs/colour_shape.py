@@ -108,7 +108,8 @@ class ColourShapeNav(GoalEnv):
     # q_φ's posterior of the goal (theta_reward posterior) and a quarter of π_θ's batch from π_μ's
     # replay relabelled with its own final goal (theta_mu_share 0.25): seeds 0/1 reach 0.98/0.96 at
     # 7.68M where the same without theta_mu_share gave 0.80/0.72; success ≥ 0.9 from ~3M env steps,
-    # so the preset stops at 5.12M.
+    # so the preset stops at 5.12M: seeds 0/1/2/3 0.98/0.96/0.90/1.00, 794–877 s of training with
+    # two runs side by side (experiments/results/colour_shape/session13/).
     preset = {
         "num_skills": NUM_COMBOS,
         "total_env_steps": 5_120_000,
