@@ -273,8 +273,6 @@ class GPIMConfig:
         if self.theta_mu_share:
             _check(self.goal_mode == "final",
                    "theta_mu_share needs goal_mode final (π_μ's items are relabelled with their episode's final view)")
-            _check(self.theta_reward != "l2_state",
-                   "theta_mu_share excludes theta_reward l2_state (π_μ's items carry no goal_obs)")
             _check(self.mu_share_items >= 1,
                    f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
                    "rounds to 0 items (use a larger share or 0)")

@@ -394,6 +394,14 @@ class GPIM:
             return self.env.goal_distance(theta_traj.next_view, goal_views).mean(0)
         return self.env.goal_distance(theta_traj.next_view[-1], goal_views)
 
+    def allowed_goals(self, goal_views):
+        """Which final goal views π_θ may train on: they render a goal (``env.goal_valid``) and
+        lie outside ``config.holdout_goals``."""
+        allowed = self.env.goal_valid(goal_views)
+        if self.config.holdout_goals:
+            allowed = allowed & ~self.env.in_goal_set(goal_views, self.config.holdout_goals)
+        return allowed
+
     def hold_out(self, goal_views, skill, key):
         """Replace the goals that lie in ``config.holdout_goals``, or that the env says render to
         no goal (``env.goal_valid``), and their skills, by allowed goals of the same batch, so that
@@ -401,9 +409,7 @@ class GPIM:
         is left as it is.)"""
         if self.trajectory_goals:
             return goal_views, skill
-        allowed = self.env.goal_valid(goal_views)
-        if self.config.holdout_goals:
-            allowed = allowed & ~self.env.in_goal_set(goal_views, self.config.holdout_goals)
+        allowed = self.allowed_goals(goal_views)
         other = jax.random.categorical(key, jnp.where(allowed, 0.0, -jnp.inf), shape=allowed.shape)
         src = jnp.where(allowed | ~allowed.any(), jnp.arange(allowed.shape[0]), other)
         return goal_views[src], skill[src]
@@ -439,7 +445,8 @@ class GPIM:
         its episode's last next_view (what g = Render(s_T) is rendered from), broadcast over T."""
         items = self._items(traj, skill)
         if self.config.theta_mu_share:
-            items["final_view"] = self.flatten(jnp.broadcast_to(traj.next_view[-1][None], traj.next_view.shape))
+            final = self.goal_views_from(traj)  # [B, d]: the view g = Render(s_T) is rendered from
+            items["final_view"] = self.flatten(jnp.broadcast_to(final[None], traj.next_view.shape))
         return items
 
     def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None):
@@ -462,15 +469,13 @@ class GPIM:
         rows replaced by π_μ's sampled items ``mu_b`` (n items, sampled with n/S per buffer
         block), relabelled as π_θ items whose goal is their own episode's final view
         (goal_view = final_view; the skill stays π_μ's, the one that reached it). An item replaces
-        a row only where its goal is allowed (``env.goal_valid`` and not in
-        ``config.holdout_goals``, as in :meth:`hold_out`); elsewhere π_θ's own item stays.
+        a row only where its goal is allowed (:meth:`allowed_goals`, as in :meth:`hold_out`);
+        elsewhere π_θ's own item stays.
         Replaced rows: the first n/S of each of the S blocks of ``theta_b`` (the first n when
         S = 1), so each block's rows come from the same buffer block (and device).
         Returns ``(batch, used bool[n])``."""
         final = mu_b["final_view"]
-        used = self.env.goal_valid(final)
-        if self.config.holdout_goals:
-            used = used & ~self.env.in_goal_set(final, self.config.holdout_goals)
+        used = self.allowed_goals(final)
         relabelled = {k: final if k == "goal_view" else mu_b[k] for k in theta_b}
         s, n = self.num_shards, used.shape[0]
 

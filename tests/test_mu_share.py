@@ -121,7 +121,7 @@ def test_mu_as_theta_with_two_buffer_blocks_replaces_each_blocks_head(env):
     (dict(theta_mu_share=1.0), "theta_mu_share must be in"),
     (dict(theta_mu_share=-0.1), "theta_mu_share must be in"),
     (dict(theta_mu_share=0.5, goal_mode="trajectory"), "theta_mu_share needs goal_mode final"),
-    (dict(theta_mu_share=0.5, theta_reward="l2_state"), "theta_mu_share excludes theta_reward l2_state"),
+    (dict(theta_mu_share=0.5, theta_reward="l2_state"), "theta_reward l2_state needs goal_mode trajectory"),
     (dict(theta_mu_share=0.01), "rounds to 0 items"),  # of a batch of 16
     (dict(theta_mu_share=5 / 16, data_shards=2), "theta_mu_share .* not divisible by data_shards 2"),
 ])
