@@ -6,10 +6,10 @@ Prints, for deterministic and sampled π_μ (256 episodes, skills in turn), the 
 episodes that end at an object, a [skill × combination] count matrix of where they end (rows:
 skills; columns: red circle, red square, blue circle, blue square), and π_θ's success on the
 valid ones among those goals; then q_φ(·|what it sees) at each of the four objects and at none
-(rows: red circle, red square, blue circle, blue square, nowhere; columns: skills), and π_θ's
-success on 50 eval layouts per goal combination (deterministic π_θ); then, per goal, where π_θ
-ends on 200 eval layouts that hold it and the posterior reward (``theta_reward="posterior"``) at
-each object and at none.
+(rows: red circle, red square, blue circle, blue square, nowhere; columns: skills); then, per
+goal combination, on the 200 eval layouts that hold it, π_θ's success (deterministic π_θ), where
+it ends, and the posterior reward (``theta_reward="posterior"``) at each object and at none.
+(Before session 14 the per-goal success line came from a separate 50-layout rollout.)
 """
 import sys, jax, jax.numpy as jnp, numpy as np
 from gpim_jax.train import load_run
@@ -42,30 +42,26 @@ def main(run_dir):
     print("q_phi(skill | object):")
     for name, row in zip(("red circle", "red square", "blue circle", "blue square", "nowhere"), q):
         print(f"  {name:12s}", " ".join(f"{x:.2f}" for x in row))
-    s0, _ = jax.jit(lambda k: env.eval_tasks(k, 50))(jax.random.PRNGKey(123))
-    combos = np.asarray(s0.pipeline_state["combos"])
-    rates = []
-    for c in range(4):
-        gv = env.view_of_combo(jnp.full((50,), c))
-        tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True, s0=s0))(state.theta.params, jax.random.PRNGKey(124))
-        ok = np.asarray(tt.next_view[-1])[:, c] <= 1.0
-        has = (combos == c).any(-1)
-        rates.append(ok[has].mean() if has.any() else float("nan"))
-    print("theta success per goal (layouts holding it):", " ".join(f"{r:.2f}" for r in rates))
-    # where π_θ ends for each goal (200 eval layouts holding it), beside the posterior reward
-    # Σ_ω q_φ(ω|goal's object)·[log q_φ(ω|view) − log p(ω)] (theta_reward "posterior") at each object
+    # per goal, on the 200 eval layouts that hold it: π_θ's success (deterministic), where it ends,
+    # and the posterior reward Σ_ω q_φ(ω|goal's object)·[log q_φ(ω|view) − log p(ω)]
+    # (theta_reward "posterior") at each object
     s0, _ = jax.jit(lambda k: env.eval_tasks(k, 200))(jax.random.PRNGKey(123))
     combos = np.asarray(s0.pipeline_state["combos"])
     at_objects = gpim.disc_view(views)
+    rates, lines = [], []
     for c, name in enumerate(("red circle", "red square", "blue circle", "blue square")):
         gv = env.view_of_combo(jnp.full((200,), c))
         tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True, s0=s0))(state.theta.params, jax.random.PRNGKey(124))
         v = np.asarray(tt.next_view[-1])
-        end = np.where(v.min(-1) <= 0.5, v.argmin(-1), 4)[(combos == c).any(-1)]
+        has = (combos == c).any(-1)
+        rates.append((v[:, c] <= 1.0)[has].mean() if has.any() else float("nan"))
+        end = np.where(v.min(-1) <= 0.5, v.argmin(-1), 4)[has]
         r = gpim.disc.posterior_reward(state.disc.params, at_objects, gpim.disc_view(env.view_of_combo(jnp.full((5,), c))),
                                        jnp.asarray(True))
-        print(f"goal {name:12s} theta ends at RC/RS/BC/BS/none:", np.bincount(end, minlength=5),
-              " posterior reward there:", np.round(np.asarray(r), 2))
+        lines.append(f"goal {name:12s} theta ends at RC/RS/BC/BS/none: {np.bincount(end, minlength=5)}"
+                     f"  posterior reward there: {np.round(np.asarray(r), 2)}")
+    print("theta success per goal (layouts holding it):", " ".join(f"{r:.2f}" for r in rates))
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":
