@@ -4,7 +4,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 # The suite's time is mostly XLA compiling small train steps on CPU: compile them with LLVM's
 # cheap pipeline (an optimisation of the generated code, not of what it computes). Measured on
-# the 2-core machine, `make test`: 182 passed in 510 s with the default pipeline, 325 s with this one.
+# the 2-core machine, `make test`: 182 passed in 510 s with the default pipeline, 325–373 s with this one.
 # GPIM_TEST_FULL_OPT=1 keeps XLA's default pipeline.
 if os.environ.get("GPIM_TEST_FULL_OPT") != "1":
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
