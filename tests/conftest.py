@@ -4,7 +4,7 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 # The suite's time is mostly XLA compiling small train steps on CPU: compile them with LLVM's
 # cheap pipeline (the same program, less optimised machine code; float results may differ in the
-# last bits, which no test's tolerance is near: the suite passes under both). Measured on
+# last bits; the suite passed under both). Measured on
 # the 2-core machine, `make test`: 182 passed in 510 s with the default pipeline, 325–373 s with this one.
 # GPIM_TEST_FULL_OPT=1 keeps XLA's default pipeline.
 if os.environ.get("GPIM_TEST_FULL_OPT") != "1":
