@@ -243,6 +243,20 @@ class ObjectPush(GoalEnv):
         blocks = cand[jnp.argmax(ok)]
         return self.make_state(agent, blocks, slots)
 
+    def reset_for_goal(self, rng: jax.Array, goal_view: jax.Array) -> State:
+        """s̃_0 ~ p_0 given that the goal's block is in the scene (as in ``eval_tasks``): a fresh
+        layout in which, if the goal's colour-shape was not drawn, it replaces one of the two
+        blocks at random. Without this, half of π_θ's training episodes (2 of 4 combinations per
+        layout) hold no block its goal names, and nothing it does there can reach the goal."""
+        k_reset, k_slot = jax.random.split(rng)
+        s0 = self.reset(k_reset)
+        ps = s0.pipeline_state
+        slots = ps["slots"]
+        goal = self.goal_slot(goal_view).astype(slots.dtype)
+        i = jax.random.randint(k_slot, (), 0, 2)
+        slots = jnp.where((slots == goal).any(), slots, slots.at[i].set(goal))
+        return self.make_state(ps["agent"], ps["blocks"], slots)
+
     def step(self, state: State, action: jax.Array) -> State:
         ps = state.pipeline_state
         agent, blocks = self.physics(ps["agent"], ps["blocks"], action)

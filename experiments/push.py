@@ -89,13 +89,14 @@ def scripted_views(env, s0, goal_views, max_turn: float = 1.0):
 def reward_check(gpim, state, n: int = 512) -> dict:
     """Mean q_φ reward (log q_φ(ω|view) + log K, over the T steps) on goals that π_μ renders, for
     π_μ's own rollouts and, from fresh layouts (as π_θ trains), for π_θ, the scripted pusher and
-    a do-nothing policy: does the reward prefer pushing the goal's block to its goal?"""
+    a do-nothing policy: does the reward prefer pushing the goal's block to its goal? The fresh
+    layouts are ``env.reset_for_goal``'s, which hold the goal's block, as π_θ's do in training."""
     env = gpim.env
     k_skill, k_mu, k_reset, k_theta = jax.random.split(jax.random.PRNGKey(777), 4)
     skill = jax.random.randint(k_skill, (n,), 0, gpim.config.num_skills)
     mu = gpim.rollout_mu(state.mu.params, skill, k_mu)
     goals = gpim.goal_views_from(mu)
-    s_fresh = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+    s_fresh = jax.vmap(env.reset_for_goal)(jax.random.split(k_reset, n), goals)
     theta = gpim.rollout_theta(state.theta.params, goals, k_theta, s0=s_fresh)
     idle = jnp.broadcast_to(jax.vmap(env.goal_view)(s_fresh), mu.next_view.shape)
 
@@ -105,7 +106,7 @@ def reward_check(gpim, state, n: int = 512) -> dict:
     return {"pi_mu_own_rollouts": rew(mu.next_view), "pi_theta": rew(theta.next_view),
             "scripted_pusher": rew(scripted_views(env, s_fresh, goals)), "do_nothing": rew(idle),
             "num_goals": n, "note": "pi_theta, scripted pusher and do-nothing start from fresh layouts "
-                                    "(the goal's block is absent from about half of them, as in training)"}
+                                    "that hold the goal's block (env.reset_for_goal, as in training)"}
 
 
 def per_task(env, final_views, goal_views, start_views) -> dict:

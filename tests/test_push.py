@@ -269,3 +269,21 @@ def test_tiny_train_step_runs_under_jit():
     assert int(state.env_steps) == cfg.env_steps_per_train_step(env.episode_length)
     for k in ("mu/critic_loss", "theta/critic_loss", "disc_loss", "delta_r"):
         assert np.isfinite(float(metrics[k])), k
+
+
+def test_pi_theta_starts_where_its_goal_block_is(env, tasks):
+    """π_θ's s̃_0 holds the block its goal names (reset_for_goal), in either slot, the other block
+    a different combination; the layout (agent, block places) is p_0's."""
+    _, goals = tasks
+    n = goals.shape[0]
+    keys = jax.random.split(jax.random.PRNGKey(3), n)
+    s0 = jax.jit(jax.vmap(env.reset_for_goal))(keys, goals)
+    slots = np.asarray(s0.pipeline_state["slots"])
+    target = np.asarray(env.goal_slot(goals))
+    assert all(t in s for t, s in zip(target, slots))
+    assert all(s[0] != s[1] for s in slots)
+    idx = np.array([list(s).index(t) for t, s in zip(target, slots)])
+    assert 0 < idx.sum() < n  # not always the same slot
+    free = jax.vmap(lambda k: env.reset(jax.random.split(k)[0]))(keys)  # its p_0 draw: same places
+    np.testing.assert_allclose(np.asarray(s0.pipeline_state["blocks"]), np.asarray(free.pipeline_state["blocks"]), atol=0)
+    assert not env.goal_free_reset
