@@ -73,20 +73,23 @@ class ObjectPush(GoalEnv):
     default_render = "state"
     has_success = True
 
-    # CPU default: 2.4M env steps in ~7.5 min on the shared 2-core CPU (experiments/push.py, whose
-    # results say what it reaches: π_μ's skills get discriminable, π_θ does not learn to push).
-    # Small nets (64 units, batch 128) buy many updates per second; K = 8 skills reach q_φ
-    # accuracy ~0.6 by ~1.3M env steps, ~0.75 by 2.4M; α = 0.05 (0.2 kept π_μ near-random).
+    # CPU default (session 15): 4.8M env steps in ~16 min with two runs sharing the 2-core CPU
+    # (experiments/push.py; its results say what it reaches). K = 8 skills reach q_φ accuracy
+    # ~0.8-0.9; α = 0.05 (0.2 kept π_μ near-random). π_θ ends nearer its goal than doing nothing
+    # (on 3 of 3 seeds) only with 128-unit nets, 4.8M env steps and a quarter of its batch from
+    # π_μ's episodes relabelled with their own goal (theta_mu_share); with 64 units, no share or
+    # 2.4M steps it was no better than doing nothing.
     preset = {
         "num_skills": 8,
         "num_envs": 32,
         "updates_per_step": 64,
         "buffer_size": 100_000,
-        "total_env_steps": 2_400_000,
+        "total_env_steps": 4_800_000,
         "steps_per_call": 5,
         "eval_every": 40,
         "checkpoint_every": 500,
-        "sac": {"hidden": 64, "batch_size": 128, "alpha": 0.05},
+        "theta_mu_share": 0.25,
+        "sac": {"hidden": 128, "batch_size": 128, "alpha": 0.05},
         "disc": {"hidden": 64},
     }
 

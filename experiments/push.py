@@ -103,8 +103,18 @@ def reward_check(gpim, state, n: int = 512) -> dict:
     def rew(views):
         return float(gpim.disc.reward(state.disc.params, views, skill[None]).mean())
 
+    def dist(views):  # normalised distance of the goal's block to the goal after the last step
+        return float(env.goal_distance(views[-1], goals).mean())
+
+    scripted = scripted_views(env, s_fresh, goals)
+    # the same policies scored by the metric on these goals (π_μ's outcomes, not eval_tasks'
+    # uniform goal positions): π_θ is trained on goals like these only
+    theta_det = gpim.rollout_theta(state.theta.params, goals, k_theta, deterministic=True, s0=s_fresh)
+    on_mu_goals = {"pi_theta_deterministic": dist(theta_det.next_view), "pi_theta_sampled": dist(theta.next_view),
+                   "scripted_pusher": dist(scripted), "do_nothing": dist(idle)}
     return {"pi_mu_own_rollouts": rew(mu.next_view), "pi_theta": rew(theta.next_view),
-            "scripted_pusher": rew(scripted_views(env, s_fresh, goals)), "do_nothing": rew(idle),
+            "scripted_pusher": rew(scripted), "do_nothing": rew(idle),
+            "distance_on_mu_goals": on_mu_goals,
             "num_goals": n, "note": "pi_theta, scripted pusher and do-nothing start from fresh layouts "
                                     "that hold the goal's block (env.reset_for_goal, as in training)"}
 
