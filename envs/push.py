@@ -42,10 +42,10 @@ p from its own fresh layout gives q_φ exactly the input of π_μ's outcome it w
 
 Metric: ``goal_distance`` is the distance of the goal's block (the goal's colour-shape) to the
 goal position, over 10; ``success`` is that distance below ``success_radius`` / 10. Where the
-achieved view lacks the goal's block (π_θ's fresh layouts during training may: the goal's block
-is in a fresh layout with probability 1/2 for 2×2 combinations), its slot reads position (0, 0)
-and the distance is measured from there, so the training Δr runs high; the evaluation tasks
-(``eval_tasks``) always hold the goal's block.
+achieved view lacks the goal's block, its slot reads position (0, 0) and the distance is
+measured from there. π_θ's layouts never lack it: ``eval_tasks`` and, in training,
+``reset_for_goal`` (p_0 with the goal's colour-shape swapped in where it was not drawn) always
+hold the goal's block.
 """
 
 from __future__ import annotations
