@@ -48,10 +48,11 @@ def main(run_dir):
     s0, _ = jax.jit(lambda k: env.eval_tasks(k, 200))(jax.random.PRNGKey(123))
     combos = np.asarray(s0.pipeline_state["combos"])
     at_objects = gpim.disc_view(views)
+    roll = jax.jit(lambda p, gv, k: gpim.rollout_theta(p, gv, k, deterministic=True, s0=s0))  # one compile
     rates, lines = [], []
     for c, name in enumerate(("red circle", "red square", "blue circle", "blue square")):
         gv = env.view_of_combo(jnp.full((200,), c))
-        tt = jax.jit(lambda p, k: gpim.rollout_theta(p, gv, k, deterministic=True, s0=s0))(state.theta.params, jax.random.PRNGKey(124))
+        tt = roll(state.theta.params, gv, jax.random.PRNGKey(124))
         v = np.asarray(tt.next_view[-1])
         has = (combos == c).any(-1)
         rates.append((v[:, c] <= 1.0)[has].mean() if has.any() else float("nan"))
