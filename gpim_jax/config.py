@@ -170,6 +170,14 @@ class EncoderConfig:
     vae_alpha: float = 1.0  # vae: weight of the reconstruction term (Table 2: α = 1)
     vae_beta: float = 1.0  # vae: weight of the KL term
     vae_policy_grad: bool = True  # vae: π_θ's Q loss trains E too
+    # vae: Dis_loss on the first vae_batch goals of each SAC batch only (None = all); the decoder
+    # of 50×50×3 images costs more than the rest of π_θ's update on a CPU
+    vae_batch: Optional[int] = None
+    # vae, image goals: E reads (and D reconstructs) the image re-composited on black
+    # (networks.foreground_on_black: the shape's coverage times its colour, the corner pixel taken
+    # as the background), so E(z|g) does not depend on a plain background's colour: an explicit
+    # invariance prior, not something the β-VAE learns
+    foreground: bool = False
 
     def __post_init__(self):
         _check(
@@ -181,6 +189,7 @@ class EncoderConfig:
         _check(self.z_dim >= 1, f"encoder.z_dim must be >= 1, got {self.z_dim}")
         _check(self.vae_alpha >= 0, f"encoder.vae_alpha must be >= 0, got {self.vae_alpha}")
         _check(self.vae_beta >= 0, f"encoder.vae_beta must be >= 0, got {self.vae_beta}")
+        _check(self.vae_batch is None or self.vae_batch >= 1, f"encoder.vae_batch must be >= 1 or None, got {self.vae_batch}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -329,6 +329,8 @@ class VAEGoalEncoder(nn.Module):
     patch: int = 5
     low: Optional[Sequence[float]] = None  # vector goals: bounds, rescaled to [-1, 1]
     high: Optional[Sequence[float]] = None
+    loss_batch: Optional[int] = None  # Dis_loss on the first loss_batch goals only (None = all)
+    foreground: bool = False  # images: read them through foreground_on_black (background-invariant)
 
     has_loss = True
 
@@ -355,6 +357,8 @@ class VAEGoalEncoder(nn.Module):
 
     def _prepare(self, goal):
         goal = goal.astype(jnp.float32)
+        if self.is_image and self.foreground:
+            goal = foreground_on_black(goal)
         if not self.is_image:
             if self.low is not None and self.high is not None:
                 low = jnp.asarray(self.low, jnp.float32)
@@ -384,7 +388,9 @@ class VAEGoalEncoder(nn.Module):
         return mean if self.policy_grad else jax.lax.stop_gradient(mean)
 
     def loss(self, goal, key):
-        """``(Dis_loss, metrics)``, averaged over the batch."""
+        """``(Dis_loss, metrics)``, averaged over the batch (its first ``loss_batch`` goals)."""
+        if self.loss_batch is not None:
+            goal = goal[: self.loss_batch]
         mean, log_var = self.encode(goal)
         z = mean + jnp.exp(0.5 * log_var) * jax.random.normal(key, mean.shape)
         target = self._prepare(goal)
@@ -393,6 +399,23 @@ class VAEGoalEncoder(nn.Module):
         kl = gaussian_kl(mean, log_var).mean()
         loss = self.alpha * rec + self.beta * kl
         return loss, {"vae_recon": rec, "vae_kl": kl}
+
+
+def foreground_on_black(image: jax.Array) -> jax.Array:
+    """``[B, H, W, C]`` images of one plain-coloured shape composited on a plain background,
+    ``x = bg + m·(fg − bg)`` with coverage ``m ∈ [0, 1]``, re-composited on black: ``m·fg``.
+
+    The background is the corner pixel; ``m`` is each pixel's largest channel distance from it,
+    divided by the image's largest (the shape's inside, ``m ≈ 1``), and ``fg`` is the colour of
+    that most distant pixel. The result does not depend on the background's colour (exactly so
+    for images of that form), an explicit invariance for goals whose background changes.
+    """
+    b, h, w, c = image.shape
+    dist = jnp.max(jnp.abs(image - image[:, :1, :1, :]), axis=-1).reshape(b, h * w)
+    peak = jnp.argmax(dist, axis=-1)
+    fg = jnp.take_along_axis(image.reshape(b, h * w, c), peak[:, None, None], axis=1)  # [B, 1, C]
+    coverage = dist / jnp.maximum(jnp.take_along_axis(dist, peak[:, None], axis=1), 1e-6)
+    return (coverage[..., None] * fg).reshape(b, h, w, c)
 
 
 def gaussian_kl(mean, log_var):

@@ -80,12 +80,17 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
         return SpatialSoftmaxEncoder(channels=e.channels, patch=e.patch)
     if kind == "vae":
         e = config.encoder
+        if e.foreground and spec.kind != "image":
+            raise ConfigError(f"encoder.foreground needs image goals, got {render_mode!r} goals")
+        if e.vae_batch is not None and e.vae_batch > config.sac.batch_size:
+            raise ConfigError(f"encoder.vae_batch {e.vae_batch} exceeds sac.batch_size {config.sac.batch_size}")
         if spec.kind == "image" and (spec.shape[0] % e.patch or spec.shape[1] % e.patch):
             raise ConfigError(f"encoder.patch {e.patch} does not divide the {spec.shape[:2]} goal image")
         return VAEGoalEncoder(
             goal_shape=tuple(spec.shape), z_dim=e.z_dim, hidden=config.sac.hidden,
             alpha=e.vae_alpha, beta=e.vae_beta, policy_grad=e.vae_policy_grad,
-            channels=e.channels, patch=e.patch,
+            channels=e.channels, patch=e.patch, loss_batch=e.vae_batch,
+            foreground=e.foreground and spec.kind == "image",
             low=None if spec.kind == "image" else spec.low, high=None if spec.kind == "image" else spec.high,
         )
     raise ConfigError(f"unknown encoder kind {kind!r}")

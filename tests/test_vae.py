@@ -105,3 +105,55 @@ def test_vae_config_builds_the_encoder_with_its_flags():
         EncoderConfig(kind="vae", vae_beta=-1.0)
     with pytest.raises(ConfigError):
         GPIM(GPIMConfig(encoder=EncoderConfig(kind="vae", patch=7)), make_env("nav2d"))
+
+
+def test_foreground_encoder_does_not_see_the_background_colour():
+    from envs.colour_shape import BACKGROUNDS, shape_image
+    from gpim_jax.networks import foreground_on_black
+
+    combos = jnp.arange(4)
+    grey = jax.vmap(lambda c: shape_image(c, BACKGROUNDS["grey"]))(combos)
+    white = jax.vmap(lambda c: shape_image(c, BACKGROUNDS["white"]))(combos)
+    black = jax.vmap(lambda c: shape_image(c, (0.0, 0.0, 0.0)))(combos)
+    # re-composited on black, a grey- or white-background picture is the black-background one
+    np.testing.assert_allclose(np.asarray(foreground_on_black(grey)), np.asarray(black), atol=1e-4)
+    np.testing.assert_allclose(np.asarray(foreground_on_black(white)), np.asarray(black), atol=1e-4)
+    kw = dict(goal_shape=(50, 50, 3), z_dim=2, hidden=16)
+    plain, fg = VAEGoalEncoder(**kw), VAEGoalEncoder(foreground=True, **kw)
+    params = plain.init(jax.random.PRNGKey(0), grey)
+    gap = lambda enc: float(jnp.abs(enc.apply(params, grey) - enc.apply(params, white)).max())
+    spread = float(jnp.abs(fg.apply(params, grey) - fg.apply(params, grey)[::-1]).max())
+    assert spread > 1e-3
+    assert gap(fg) < 1e-3 * spread  # grey and white goals encode alike ...
+    assert gap(plain) > 0.3 * spread  # ... which the plain encoder does not do
+    # the reconstruction target is the re-composited picture too
+    _, m_g = fg.apply(params, grey, jax.random.PRNGKey(1), method="loss")
+    _, m_w = fg.apply(params, white, jax.random.PRNGKey(1), method="loss")
+    np.testing.assert_allclose(float(m_g["vae_recon"]), float(m_w["vae_recon"]), rtol=1e-4)
+
+
+def test_vae_batch_takes_dis_loss_on_the_first_goals_only():
+    goal = jax.random.uniform(jax.random.PRNGKey(0), (8, 2)) * 10.0
+    params = _enc().init(jax.random.PRNGKey(1), goal)
+    key = jax.random.PRNGKey(2)
+    part, _ = _enc(loss_batch=3).apply(params, goal, key, method="loss")
+    first, _ = _enc().apply(params, goal[:3], key, method="loss")
+    whole, _ = _enc().apply(params, goal, key, method="loss")
+    np.testing.assert_allclose(float(part), float(first), rtol=1e-6)
+    assert abs(float(part) - float(whole)) > 1e-4
+
+
+def test_foreground_and_vae_batch_are_checked_before_any_compile():
+    from envs import make_env
+    from gpim_jax.config import ConfigError, GPIMConfig, SACConfig
+    from gpim_jax.train_step import GPIM
+
+    with pytest.raises(ConfigError, match="vae_batch"):
+        EncoderConfig(kind="vae", vae_batch=0)
+    with pytest.raises(ConfigError, match="exceeds sac.batch_size"):
+        GPIM(GPIMConfig(encoder=EncoderConfig(kind="vae", vae_batch=64), sac=SACConfig(batch_size=32)), make_env("nav2d"))
+    with pytest.raises(ConfigError, match="foreground needs image goals"):
+        GPIM(GPIMConfig(env="colour_shape", encoder=EncoderConfig(kind="vae", foreground=True)), make_env("colour_shape"))
+    g = GPIM(GPIMConfig(env="colour_shape", goal_render="image", encoder=EncoderConfig(kind="vae", foreground=True, vae_batch=16)),
+             make_env("colour_shape"))
+    assert g.theta_sac.encoder.foreground and g.theta_sac.encoder.loss_batch == 16
