@@ -368,7 +368,10 @@ class VAEGoalEncoder(nn.Module):
         return goal
 
     def encode(self, goal):
-        h = self.body(self._prepare(goal))
+        return self._encode_prepared(self._prepare(goal))
+
+    def _encode_prepared(self, x):
+        h = self.body(x)
         return self.mean_head(h), jnp.clip(self.log_var_head(h), -10.0, 5.0)
 
     def decode(self, z):
@@ -391,9 +394,9 @@ class VAEGoalEncoder(nn.Module):
         """``(Dis_loss, metrics)``, averaged over the batch (its first ``loss_batch`` goals)."""
         if self.loss_batch is not None:
             goal = goal[: self.loss_batch]
-        mean, log_var = self.encode(goal)
+        target = self._prepare(goal)  # E's input and D's target
+        mean, log_var = self._encode_prepared(target)
         z = mean + jnp.exp(0.5 * log_var) * jax.random.normal(key, mean.shape)
-        target = self._prepare(goal)
         recon = self.decode(z)
         rec = jnp.sum((recon - target).reshape(target.shape[0], -1) ** 2, axis=-1).mean()
         kl = gaussian_kl(mean, log_var).mean()

@@ -90,7 +90,7 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
             goal_shape=tuple(spec.shape), z_dim=e.z_dim, hidden=config.sac.hidden,
             alpha=e.vae_alpha, beta=e.vae_beta, policy_grad=e.vae_policy_grad,
             channels=e.channels, patch=e.patch, loss_batch=e.vae_batch,
-            foreground=e.foreground and spec.kind == "image",
+            foreground=e.foreground,
             low=None if spec.kind == "image" else spec.low, high=None if spec.kind == "image" else spec.high,
         )
     raise ConfigError(f"unknown encoder kind {kind!r}")
