@@ -3,7 +3,7 @@
     python -m benchmarks.vae_image_cost
 
 Times the gradient of π_θ's goal features (E's posterior mean) and of Dis_loss (encode + decode),
-for the whole batch, for ``encoder.vae_batch`` 32, and with ``encoder.foreground``, as the mean
+for the whole batch, for ``encoder.vae_batch`` 32, with ``encoder.foreground`` and with ``encoder.factorised``, as the mean
 of 50 jitted calls after one warm-up call. Only ratios from one run on one machine mean much.
 """
 
@@ -32,7 +32,8 @@ def main(batch: int = 128, hidden: int = 64) -> dict:
     key = jax.random.PRNGKey(1)
     rows = {}
     for name, kw in [("whole batch", {}), ("vae_batch 32", {"loss_batch": 32}),
-                     ("vae_batch 32 + foreground", {"loss_batch": 32, "foreground": True})]:
+                     ("vae_batch 32 + foreground", {"loss_batch": 32, "foreground": True}),
+                     ("vae_batch 32 + factorised", {"loss_batch": 32, "factorised": True})]:
         enc = VAEGoalEncoder(goal_shape=(50, 50, 3), hidden=hidden, **kw)
         params = enc.init(jax.random.PRNGKey(0), images)
         features = jax.jit(jax.grad(lambda p, g: enc.apply(p, g).sum()))

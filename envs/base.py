@@ -103,6 +103,13 @@ class GoalEnv(Env):
         del render_mode
         return None
 
+    def goal_factor_mask(self, render_mode: str) -> Optional[tuple]:
+        """``[2][F]`` 0/1 tuples for ``encoder.factorised``: which object features of
+        ``object_slots`` the colour half (row 0) and the shape half (row 1) of z may score. None:
+        the env names no such factors."""
+        del render_mode
+        return None
+
     def goal_view(self, state: State) -> jax.Array:
         raise NotImplementedError
 

@@ -134,6 +134,14 @@ class ColourShapeNav(GoalEnv):
         n = nc + len(SHAPES)
         return tuple(tuple(float((i < nc) == (j < nc)) for j in range(n)) for i in range(n))
 
+    def goal_factor_mask(self, render_mode: str):
+        """Image goals read by a factorised encoder: its colour half scores the objects' colour
+        one-hots, its shape half their shape one-hots."""
+        if render_mode not in ("image", "image_white"):
+            return None
+        nc, ns = len(COLOURS), len(SHAPES)
+        return (tuple([1.0] * nc + [0.0] * ns), tuple([0.0] * nc + [1.0] * ns))
+
     def __init__(self, size: float = 10.0, episode_length: int = 20, start_noise: float = 0.1,
                  stop_at_object: bool = True, touch_radius: float = 0.5, disc_mode: str = "touched"):
         if disc_mode not in self.DISC_MODES:

@@ -178,6 +178,11 @@ class EncoderConfig:
     # as the background), so E(z|g) does not depend on a plain background's colour: an explicit
     # invariance prior, not something the β-VAE learns
     foreground: bool = False
+    # vae, image goals: z = (colour half, shape half), each from its own pathway of the picture on
+    # black (networks.VAEGoalEncoder: the colour half cannot see the shape, the shape half cannot
+    # see the colour), and with sac.theta_object_attention each half scores only the object features
+    # of its factor (the env's goal_factor_mask): an explicit structural prior, not learnt
+    factorised: bool = False
 
     def __post_init__(self):
         _check(
@@ -190,6 +195,8 @@ class EncoderConfig:
         _check(self.vae_alpha >= 0, f"encoder.vae_alpha must be >= 0, got {self.vae_alpha}")
         _check(self.vae_beta >= 0, f"encoder.vae_beta must be >= 0, got {self.vae_beta}")
         _check(self.vae_batch is None or self.vae_batch >= 1, f"encoder.vae_batch must be >= 1 or None, got {self.vae_batch}")
+        _check(not self.factorised or self.z_dim % 2 == 0,
+               f"encoder.factorised splits z in two halves: encoder.z_dim must be even, got {self.z_dim}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -317,6 +317,14 @@ class VAEGoalEncoder(nn.Module):
     α·recon + β·KL(E(z|g) ‖ N(0, I)), with recon the squared error of D(z) for z ~ E(z|g)
     (a Gaussian log-likelihood up to constants); α = 0 is *w/o Rec*, β = 0 is *w/o KL*.
     Images are encoded by :class:`ImageBody` and decoded patch by patch.
+
+    ``factorised`` (images): z = (z_colour, z_shape), each half from its own pathway of the
+    picture re-composited on black (:func:`foreground_on_black`). z_colour reads one pixel, the
+    brightest (:func:`peak_colour`: the shape's inside, at full coverage), so it does not depend on
+    the shape. z_shape reads the coverage alone (one channel,
+    :func:`foreground_coverage`) through :class:`ImageBody`, so it does not depend on the colour.
+    An explicit structural prior (two named factors), not something the β-VAE learns; D decodes
+    the whole z as usual.
     """
 
     goal_shape: Sequence[int]
@@ -331,6 +339,7 @@ class VAEGoalEncoder(nn.Module):
     high: Optional[Sequence[float]] = None
     loss_batch: Optional[int] = None  # Dis_loss on the first loss_batch goals only (None = all)
     foreground: bool = False  # images: read them through foreground_on_black (background-invariant)
+    factorised: bool = False  # images: z = (colour half, shape half) from separate pathways (above)
 
     has_loss = True
 
@@ -339,12 +348,22 @@ class VAEGoalEncoder(nn.Module):
         return len(self.goal_shape) == 3
 
     def setup(self):
-        if self.is_image:
+        if self.factorised:
+            if not self.is_image or self.z_dim % 2:
+                raise ValueError(f"factorised needs image goals and an even z_dim, got {self.goal_shape}, {self.z_dim}")
+            half = self.z_dim // 2
+            self.colour_pixel = nn.Dense(self.channels)  # reads the shape's colour
+            self.colour_mlp = MLP((self.hidden,))
+            self.colour_heads = (nn.Dense(half), nn.Dense(half))  # mean, log variance
+            self.body = nn.Sequential([ImageBody(self.channels, self.patch), MLP((self.hidden,))])
+            self.shape_heads = (nn.Dense(half), nn.Dense(half))
+        elif self.is_image:
             self.body = nn.Sequential([ImageBody(self.channels, self.patch), MLP((self.hidden,))])
         else:
             self.body = MLP((self.hidden, self.hidden))
-        self.mean_head = nn.Dense(self.z_dim)
-        self.log_var_head = nn.Dense(self.z_dim)
+        if not self.factorised:
+            self.mean_head = nn.Dense(self.z_dim)
+            self.log_var_head = nn.Dense(self.z_dim)
         if self.is_image:
             gh, gw = self._grid()
             self.dec_mlp = MLP((self.hidden,), out=gh * gw * self.channels)
@@ -357,7 +376,7 @@ class VAEGoalEncoder(nn.Module):
 
     def _prepare(self, goal):
         goal = goal.astype(jnp.float32)
-        if self.is_image and self.foreground:
+        if self.is_image and (self.foreground or self.factorised):
             goal = foreground_on_black(goal)
         if not self.is_image:
             if self.low is not None and self.high is not None:
@@ -371,6 +390,12 @@ class VAEGoalEncoder(nn.Module):
         return self._encode_prepared(self._prepare(goal))
 
     def _encode_prepared(self, x):
+        if self.factorised:
+            hc = self.colour_mlp(self.colour_pixel(peak_colour(x)))
+            hs = self.body(foreground_coverage(x)[..., None])
+            mean = jnp.concatenate([self.colour_heads[0](hc), self.shape_heads[0](hs)], axis=-1)
+            log_var = jnp.concatenate([self.colour_heads[1](hc), self.shape_heads[1](hs)], axis=-1)
+            return mean, jnp.clip(log_var, -10.0, 5.0)
         h = self.body(x)
         return self.mean_head(h), jnp.clip(self.log_var_head(h), -10.0, 5.0)
 
@@ -419,6 +444,23 @@ def foreground_on_black(image: jax.Array) -> jax.Array:
     fg = jnp.take_along_axis(image.reshape(b, h * w, c), peak[:, None, None], axis=1)  # [B, 1, C]
     coverage = dist / jnp.maximum(jnp.take_along_axis(dist, peak[:, None], axis=1), 1e-6)
     return (coverage[..., None] * fg).reshape(b, h, w, c)
+
+
+def peak_colour(image: jax.Array) -> jax.Array:
+    """``[B, H, W, C]`` pictures on black -> ``[B, C]``: the colour of each picture's pixel with the
+    largest channel (for ``m·fg``, a pixel at full coverage m = 1, whose colour is fg)."""
+    b, h, w, c = image.shape
+    flat = image.reshape(b, h * w, c)
+    peak = jnp.argmax(jnp.max(flat, axis=-1), axis=-1)
+    return jnp.take_along_axis(flat, peak[:, None, None], axis=1)[:, 0]
+
+
+def foreground_coverage(image: jax.Array) -> jax.Array:
+    """``[B, H, W, C]`` pictures on black, ``m·fg`` (:func:`foreground_on_black`) -> ``[B, H, W]``
+    coverage m: each pixel's largest channel over the image's largest, so it does not depend on
+    the shape's colour."""
+    peak = jnp.max(image, axis=-1)
+    return peak / jnp.maximum(jnp.max(peak, axis=(1, 2), keepdims=True), 1e-6)
 
 
 def gaussian_kl(mean, log_var):

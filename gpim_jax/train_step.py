@@ -82,6 +82,8 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
         e = config.encoder
         if e.foreground and spec.kind != "image":
             raise ConfigError(f"encoder.foreground needs image goals, got {render_mode!r} goals")
+        if e.factorised and spec.kind != "image":
+            raise ConfigError(f"encoder.factorised needs image goals, got {render_mode!r} goals")
         if e.vae_batch is not None and e.vae_batch > config.sac.batch_size:
             raise ConfigError(f"encoder.vae_batch {e.vae_batch} exceeds sac.batch_size {config.sac.batch_size}")
         if spec.kind == "image" and (spec.shape[0] % e.patch or spec.shape[1] % e.patch):
@@ -90,7 +92,7 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
             goal_shape=tuple(spec.shape), z_dim=e.z_dim, hidden=config.sac.hidden,
             alpha=e.vae_alpha, beta=e.vae_beta, policy_grad=e.vae_policy_grad,
             channels=e.channels, patch=e.patch, loss_batch=e.vae_batch,
-            foreground=e.foreground,
+            foreground=e.foreground, factorised=e.factorised,
             low=None if spec.kind == "image" else spec.low, high=None if spec.kind == "image" else spec.high,
         )
     raise ConfigError(f"unknown encoder kind {kind!r}")
@@ -102,6 +104,17 @@ class GPIM:
 
     config: GPIMConfig
     env: GoalEnv
+
+    def _factor_mask(self, mode: str, fd: int) -> tuple:
+        """π_θ's attention mask for a factorised VAE encoder: the env's ``goal_factor_mask`` (one
+        row per factor, colour then shape), each row repeated for its half of z."""
+        rows = self.env.goal_factor_mask(mode)
+        if rows is None or len(rows) != 2 or sorted({len(r) for r in rows}) != [fd]:
+            raise ConfigError(f"encoder.factorised with sac.theta_object_attention needs the env's goal_factor_mask"
+                              f"({mode!r}) as [2, {fd}] (colour, shape rows); {self.env.name!r} gives "
+                              f"{None if rows is None else [len(r) for r in rows]}")
+        half = self.config.encoder.z_dim // 2
+        return tuple(tuple(rows[f]) for f in (0, 1) for _ in range(half))
 
     def __post_init__(self):
         mode = self.config.goal_render
@@ -138,11 +151,13 @@ class GPIM:
                 raise ConfigError(f"sac.attention_toward needs continuous actions as wide as the object offsets "
                                   f"({od}); {self.env.name!r} has {self.env.action_size}"
                                   f"{' discrete' if self.env.discrete_actions else ''}")
+            width = int(np.prod(self.goal_spec.shape))
             if isinstance(encoder, IdentityEncoder):  # π_θ reads the goal as it is: the env's mask applies
                 theta_mask = self.env.goal_object_mask(mode)
+            elif getattr(encoder, "factorised", False):  # z = (colour half, shape half): each its factor's row
+                theta_mask, width = self._factor_mask(mode, fd), cfg.encoder.z_dim
             if theta_mask is not None:
                 theta_mask = tuple(tuple(float(v) for v in row) for row in theta_mask)
-                width = int(np.prod(self.goal_spec.shape))
                 cols = sorted({len(r) for r in theta_mask})
                 if len(theta_mask) != width or cols != [fd]:
                     raise ConfigError(f"env {self.env.name!r}: goal_object_mask({mode!r}) must be [{width}, {fd}] "

@@ -157,3 +157,106 @@ def test_foreground_and_vae_batch_are_checked_before_any_compile():
     g = GPIM(GPIMConfig(env="colour_shape", goal_render="image", encoder=EncoderConfig(kind="vae", foreground=True, vae_batch=16)),
              make_env("colour_shape"))
     assert g.theta_sac.encoder.foreground and g.theta_sac.encoder.loss_batch == 16
+
+
+def _colour_shape_pictures(background):
+    from envs.colour_shape import BACKGROUNDS, shape_image
+
+    return jax.vmap(lambda c: shape_image(c, BACKGROUNDS[background]))(jnp.arange(4))  # rc, rs, bc, bs
+
+
+def test_factorised_encoder_halves_see_only_colour_or_only_shape():
+    grey, white = _colour_shape_pictures("grey"), _colour_shape_pictures("white")
+    kw = dict(goal_shape=(50, 50, 3), z_dim=4, hidden=16)
+    fac, plain = VAEGoalEncoder(factorised=True, **kw), VAEGoalEncoder(foreground=True, **kw)
+    z = fac.apply(fac.init(jax.random.PRNGKey(0), grey), grey)
+    colour, shape = np.asarray(z[:, :2]), np.asarray(z[:, 2:])
+    # combos 0..3 = red circle, red square, blue circle, blue square
+    spread = lambda a, b: float(np.abs(a - b).max())
+    assert spread(colour[0], colour[2]) > 1e-3 and spread(shape[0], shape[1]) > 1e-3
+    assert spread(colour[0], colour[1]) < 1e-3 * spread(colour[0], colour[2])  # same colour, other shape
+    assert spread(colour[2], colour[3]) < 1e-3 * spread(colour[0], colour[2])
+    assert spread(shape[0], shape[2]) < 1e-3 * spread(shape[0], shape[1])  # same shape, other colour
+    assert spread(shape[1], shape[3]) < 1e-3 * spread(shape[0], shape[1])
+    zw = fac.apply(fac.init(jax.random.PRNGKey(0), grey), white)
+    assert spread(np.asarray(zw), np.asarray(z)) < 1e-3 * spread(shape[0], shape[1])  # background-invariant
+    # the unfactorised encoder mixes the two: its first half moves with the shape, its second with the colour
+    zp = np.asarray(plain.apply(plain.init(jax.random.PRNGKey(0), grey), grey))
+    assert spread(zp[0, :2], zp[1, :2]) > 0.1 * spread(zp[0, :2], zp[2, :2])
+    assert spread(zp[0, 2:], zp[2, 2:]) > 0.1 * spread(zp[0, 2:], zp[1, 2:])
+
+
+def test_factorised_encoder_and_factor_mask_compose_a_held_out_combination():
+    """E (Dis_loss) and an object attention with the factor mask, trained to attend the goal's
+    object for the three trained combinations on grey, attend the blue circle given its white picture."""
+    import optax
+    from envs.colour_shape import ColourShapeNav, combo_code
+    from gpim_jax.networks import attend_objects
+
+    env = ColourShapeNav()
+    rows = env.goal_factor_mask("image")
+    mask = jnp.asarray([rows[0], rows[0], rows[1], rows[1]])  # z_dim 4: two dims per factor
+    feats = jax.vmap(combo_code)(jnp.arange(4))  # one object of each combination
+    offsets = jnp.eye(4)  # pooled offset = the attention weights
+    enc = VAEGoalEncoder(goal_shape=(50, 50, 3), z_dim=4, hidden=32, factorised=True)
+    grey = _colour_shape_pictures("grey")
+    train = jnp.array([0, 1, 3])  # the blue circle (2) is held out
+    params = {"enc": enc.init(jax.random.PRNGKey(0), grey), "A": 0.1 * jax.random.normal(jax.random.PRNGKey(1), (4, 4)),
+              "b": jnp.zeros(4)}
+
+    def attention(p, pictures):
+        z = enc.apply(p["enc"], pictures)
+        return jax.vmap(lambda g: attend_objects(g, offsets, feats, p["A"], p["b"], mask)[1])(z)
+
+    def loss(p, key):
+        w = attention(p, grey[train])
+        dis, _ = enc.apply(p["enc"], grey[train], key, method="loss")
+        return -jnp.log(w[jnp.arange(3), train] + 1e-9).mean() + 1e-3 * dis
+
+    opt = optax.adam(3e-3)
+
+    @jax.jit
+    def fit(params):
+        def step(carry, key):
+            p, s = carry
+            g = jax.grad(loss)(p, key)
+            u, s = opt.update(g, s)
+            return (optax.apply_updates(p, u), s), None
+
+        (p, _), _ = jax.lax.scan(step, (params, opt.init(params)), jax.random.split(jax.random.PRNGKey(2), 400))
+        return p
+
+    params = fit(params)
+    w_train = np.asarray(attention(params, grey[train]))
+    assert np.all(w_train[np.arange(3), np.asarray(train)] > 0.9)
+    w_held = np.asarray(attention(params, _colour_shape_pictures("white")[2:3]))[0]
+    assert int(np.argmax(w_held)) == 2 and w_held[2] > 0.5, w_held
+
+
+def test_factorised_is_checked_before_any_compile_and_threads_the_factor_mask():
+    from envs import make_env
+    from envs.colour_shape import ColourShapeNav
+    from gpim_jax.config import ConfigError, GPIMConfig
+    from gpim_jax.train_step import GPIM
+
+    with pytest.raises(ConfigError, match="z_dim must be even"):
+        EncoderConfig(kind="vae", factorised=True, z_dim=3)
+    with pytest.raises(ConfigError, match="factorised needs image goals"):
+        GPIM(GPIMConfig(env="colour_shape", encoder=EncoderConfig(kind="vae", factorised=True)), make_env("colour_shape"))
+    att = SACConfig(theta_object_attention=True)
+    cfg = GPIMConfig(env="colour_shape", goal_render="image", sac=att,
+                     encoder=EncoderConfig(kind="vae", factorised=True, z_dim=4))
+    g = GPIM(cfg, make_env("colour_shape"))
+    assert g.theta_sac.encoder.factorised
+    assert g.theta_sac.goal_mask == ((1, 1, 0, 0), (1, 1, 0, 0), (0, 0, 1, 1), (0, 0, 1, 1))
+    assert g.mu_sac.goal_mask is None
+    plain = GPIM(GPIMConfig(env="colour_shape", goal_render="image", sac=att, encoder=EncoderConfig(kind="vae")),
+                 make_env("colour_shape"))
+    assert plain.theta_sac.goal_mask is None  # an unfactorised z has no factors to match
+
+    class NoFactors(ColourShapeNav):
+        def goal_factor_mask(self, render_mode):
+            return None
+
+    with pytest.raises(ConfigError, match="goal_factor_mask"):
+        GPIM(cfg, NoFactors())
