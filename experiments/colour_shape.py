@@ -9,6 +9,8 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
 * ``heldout_image``: image goals (the shape in its colour) on a grey background, the β-VAE goal
   encoder, blue circle held out; success on blue-circle goals rendered on a *white* background
   (the paper's test), and on grey for comparison.
+* ``heldout_image_factorised``: ``heldout_image`` with π_θ's object attention and the factorised
+  encoder (``encoder.factorised``: z = colour half + shape half), the same figures.
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -36,6 +38,13 @@ VARIANTS = {
     "main": {},
     "heldout_code": {"holdout_goals": "blue_circle"},
     "heldout_image": {"holdout_goals": "blue_circle", "goal_render": "image", "encoder": {"kind": "vae"}},
+    # heldout_image with the explicit structural priors: π_θ's object attention, and an encoder whose
+    # z is a colour half and a shape half (encoder.factorised, on the foreground-on-black picture)
+    "heldout_image_factorised": {
+        "holdout_goals": "blue_circle", "goal_render": "image",
+        "sac": {"theta_object_attention": True, "attention_toward": 10.0},
+        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
+    },
 }
 EVAL_SEED = 123
 
