@@ -29,7 +29,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from gpim_jax.config import with_overrides, preset
+from gpim_jax.config import merge_overrides, with_overrides, preset
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train import load_run, train
 from gpim_jax.train_step import GPIM
@@ -75,13 +75,14 @@ def main(argv=None) -> None:
     p.add_argument("--overrides", default="{}", help="JSON overrides of the config")
     p.add_argument("--eval-only", action="store_true", help="only evaluate an existing run")
     args = p.parse_args(argv)
-    cfg = with_overrides(with_overrides(preset("colour_shape"), VARIANTS[args.variant]), json.loads(args.overrides))
+    overrides = merge_overrides(VARIANTS[args.variant], json.loads(args.overrides))
+    cfg = with_overrides(preset("colour_shape"), overrides)
     out = Path(args.out)
     t0 = time.time()
     summary = None if args.eval_only else train(cfg, out)
     wall = time.time() - t0
     rates = success_rates(out)
-    result = {"variant": args.variant, "config_overrides": {**VARIANTS[args.variant], **json.loads(args.overrides)},
+    result = {"variant": args.variant, "config_overrides": overrides,
               "device": str(jax.devices()[0].device_kind), "train_summary": summary,
               "wall_s_train_and_eval": round(wall, 1), "success": rates}
     (out / "colour_shape.json").write_text(json.dumps(result, indent=2))

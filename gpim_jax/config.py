@@ -379,6 +379,15 @@ def with_overrides(config: GPIMConfig, overrides: dict) -> GPIMConfig:
     return dataclasses.replace(config, **kw)
 
 
+def merge_overrides(first: dict, then: dict) -> dict:
+    """One overrides dict equal to applying ``first`` and then ``then`` with :func:`with_overrides`:
+    a nested dict (a sub-config: sac, disc, encoder) is merged key by key, anything else replaced."""
+    out = dict(first)
+    for k, v in then.items():
+        out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def on_accelerator() -> bool:
     import jax
 

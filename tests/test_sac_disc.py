@@ -222,3 +222,16 @@ def test_new_options_reject_bad_values():
         with_overrides(GPIMConfig(), {"disc": {"goalless_after": 1000}})
     with pytest.raises(ConfigError, match="disc.goalless_after must be >= 0"):
         with_overrides(GPIMConfig(), {"disc": {"goalless_log_q": -5.0, "goalless_after": -1}})
+
+
+def test_merge_overrides_equals_applying_both_in_turn():
+    from gpim_jax.config import GPIMConfig, merge_overrides, with_overrides
+
+    first = {"num_skills": 4, "sac": {"alpha": 0.05, "hidden": 64}, "encoder": {"kind": "vae", "vae_batch": 32}}
+    then = {"seed": 2, "num_skills": 6, "sac": {"hidden": 32}}
+    merged = merge_overrides(first, then)
+    assert merged == {"num_skills": 6, "seed": 2, "sac": {"alpha": 0.05, "hidden": 32},
+                      "encoder": {"kind": "vae", "vae_batch": 32}}
+    assert first["sac"] == {"alpha": 0.05, "hidden": 64}  # inputs untouched
+    base = GPIMConfig()
+    assert with_overrides(base, merged) == with_overrides(with_overrides(base, first), then)
