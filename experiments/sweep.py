@@ -11,26 +11,21 @@ figures) and ``<out>/sweep.png`` (eval distance against env steps).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
 
-from gpim_jax.config import GPIMConfig, preset
+from gpim_jax.config import merge_overrides, preset, with_overrides
 
 
-def apply_overrides(cfg: GPIMConfig, overrides: dict) -> GPIMConfig:
-    nested: dict = {}
-    flat = {}
+def undotted(overrides: dict) -> dict:
+    """Dotted keys as nested dicts: ``{"sac.lr": 3e-4}`` -> ``{"sac": {"lr": 3e-4}}`` (merged with a
+    ``"sac"`` dict given too), the form :func:`gpim_jax.config.with_overrides` takes."""
+    out: dict = {}
     for k, v in overrides.items():
-        if "." in k:
-            outer, inner = k.split(".", 1)
-            nested.setdefault(outer, {})[inner] = v
-        else:
-            flat[k] = v
-    for outer, fields in nested.items():
-        flat[outer] = dataclasses.replace(getattr(cfg, outer), **fields)
-    return dataclasses.replace(cfg, **flat)
+        outer, _, inner = k.partition(".")
+        out = merge_overrides(out, {outer: {inner: v}} if inner else {k: v})
+    return out
 
 
 def main() -> None:
@@ -49,11 +44,12 @@ def main() -> None:
     common = json.loads(args.common)
     results = {}
     for name, js in args.variant:
-        cfg = apply_overrides(preset(args.base), {**common, **json.loads(js)})
+        overrides = merge_overrides(undotted(common), undotted(json.loads(js)))
+        cfg = with_overrides(preset(args.base), overrides)
         t0 = time.time()
         summary = train(cfg, out / name, log=lambda s, n=name: print(f"{n}: {s}", flush=True))
         summary["total_wall_s"] = round(time.time() - t0, 1)
-        summary["overrides"] = {**common, **json.loads(js)}
+        summary["overrides"] = overrides
         if args.goals:
             from gpim_jax.api import evaluate_goal_file
 

@@ -235,3 +235,12 @@ def test_merge_overrides_equals_applying_both_in_turn():
     assert first["sac"] == {"alpha": 0.05, "hidden": 64}  # inputs untouched
     base = GPIMConfig()
     assert with_overrides(base, merged) == with_overrides(with_overrides(base, first), then)
+
+
+def test_sweep_variant_keeps_the_common_sub_config_fields():
+    from experiments.sweep import undotted
+    from gpim_jax.config import GPIMConfig, merge_overrides, with_overrides
+
+    common, variant = {"sac": {"alpha": 0.1}}, {"sac.hidden": 32, "seed": 3}
+    cfg = with_overrides(GPIMConfig(), merge_overrides(undotted(common), undotted(variant)))
+    assert (cfg.sac.alpha, cfg.sac.hidden, cfg.seed) == (0.1, 32, 3)
