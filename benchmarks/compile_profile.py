@@ -53,10 +53,11 @@ def main(argv=None) -> None:
         ap.error(f"unknown parts {sorted(parts - PARTS)}; choose from {sorted(PARTS)}")
     try:
         env_kwargs = json_object(args.env_kwargs, "--env-kwargs")
+        overrides = json_object(args.overrides, "--overrides")
+        cfg = with_overrides(preset(args.env), {"num_envs": args.envs, "updates_per_step": 2, "steps_per_call": 1,
+                                                "sac": {"hidden": 64, "batch_size": 32}, **overrides})
     except ConfigError as e:
         ap.error(str(e))
-    cfg = with_overrides(preset(args.env), {"num_envs": args.envs, "updates_per_step": 2, "steps_per_call": 1,
-                                            "sac": {"hidden": 64, "batch_size": 32}, **json.loads(args.overrides)})
     kwargs = {"backend": args.backend} if args.env in ("halfcheetah", "swimmer") else {}
     env = make_env(args.env, **kwargs, **env_kwargs)
     gpim = GPIM(cfg, env)
@@ -64,7 +65,7 @@ def main(argv=None) -> None:
     keys = jax.random.split(jax.random.PRNGKey(0), n2)
     out = {"env": args.env, "backend": getattr(env, "backend", None), "envs_per_policy": args.envs,
            "device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
-           "xla_flags": os.environ.get("XLA_FLAGS", ""), "overrides": json.loads(args.overrides),
+           "xla_flags": os.environ.get("XLA_FLAGS", ""), "overrides": overrides,
            "env_kwargs": env_kwargs}
     if "reset" in parts:
         out["reset_2N"] = timed_compile(jax.vmap(env.reset), keys)

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import env_from_config
-from gpim_jax.config import EncoderConfig, GPIMConfig, with_overrides
+from gpim_jax.config import ConfigError, EncoderConfig, GPIMConfig, json_object, with_overrides
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train_step import GPIM
 
@@ -177,7 +177,10 @@ def main(argv=None) -> None:
         base = with_overrides(base, {"num_envs": 8, "updates_per_step": 4, "buffer_size": 2000,
                                      "total_env_steps": 2 * 8 * 20 * 4, "sac": {"batch_size": 32, "hidden": 32}})
         args.eval_every = 2
-    base = with_overrides(base, json.loads(args.overrides))
+    try:
+        base = with_overrides(base, json_object(args.overrides, "--overrides"))
+    except ConfigError as e:
+        p.error(str(e))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = args.variants.split(",")

@@ -29,7 +29,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from gpim_jax.config import merge_overrides, with_overrides, preset
+from gpim_jax.config import ConfigError, json_object, merge_overrides, with_overrides, preset
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train import load_run, train
 from gpim_jax.train_step import GPIM
@@ -75,8 +75,11 @@ def main(argv=None) -> None:
     p.add_argument("--overrides", default="{}", help="JSON overrides of the config")
     p.add_argument("--eval-only", action="store_true", help="only evaluate an existing run")
     args = p.parse_args(argv)
-    overrides = merge_overrides(VARIANTS[args.variant], json.loads(args.overrides))
-    cfg = with_overrides(preset("colour_shape"), overrides)
+    try:
+        overrides = merge_overrides(VARIANTS[args.variant], json_object(args.overrides, "--overrides"))
+        cfg = with_overrides(preset("colour_shape"), overrides)
+    except ConfigError as e:
+        p.error(str(e))
     out = Path(args.out)
     t0 = time.time()
     summary = None if args.eval_only else train(cfg, out)

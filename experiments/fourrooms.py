@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.gridworld import ACTION_NAMES, ROOM_CODES, ROOM_COLOURS, ROOMS
-from gpim_jax.config import preset, with_overrides
+from gpim_jax.config import ConfigError, json_object, preset, with_overrides
 
 RUNS = ("all", "holdout")
 EVAL_SEED = 12345
@@ -202,7 +202,7 @@ def plot(results: dict, out_dir: Path, path: Path) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="runs/fourrooms", help="run directories go here")
     ap.add_argument("--results", default="experiments/results/fourrooms", help="small result files are copied here")
@@ -211,17 +211,25 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=50, help="evaluation episodes per room")
     ap.add_argument("--runs", default="all,holdout", help="which runs to train and evaluate")
     ap.add_argument("--eval-only", action="store_true", help="evaluate existing run directories")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     from gpim_jax.train import train
 
+    try:  # every config is checked before the first run trains
+        overrides = json_object(args.overrides, "--overrides")
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+        names = [n for n in args.runs.split(",") if n]
+        unknown = sorted(set(names) - {"all", "holdout"})
+        if unknown:
+            raise ConfigError(f"unknown --runs {unknown}; choose from ['all', 'holdout']")
+        for seed in seeds:
+            run_configs(overrides, seed)
+    except ValueError as e:  # ConfigError, or a --seeds item that is not an integer
+        ap.error(str(e))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    overrides = json.loads(args.overrides)
-    seeds = [int(s) for s in args.seeds.split(",") if s]
-    names = [n for n in args.runs.split(",") if n]
     results: dict = {
-        "command": " ".join(["python -m experiments.fourrooms"] + sys.argv[1:]),
+        "command": " ".join(["python -m experiments.fourrooms"] + (sys.argv[1:] if argv is None else list(argv))),
         "env": "fourrooms",
         "overrides": overrides,
         "seeds": seeds,

@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gpim_jax.config import preset, with_overrides
+from gpim_jax.config import ConfigError, json_object, preset, with_overrides
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.rollout import rollout
 from gpim_jax.train import load_run, train
@@ -185,9 +185,13 @@ def main(argv=None) -> None:
                          "to an existing --out")
     ap.add_argument("--no-html", action="store_true")
     args = ap.parse_args(argv)
+    try:
+        overrides = json_object(args.overrides, "--overrides")
+        cfg = with_overrides(preset(args.env), overrides)
+    except ConfigError as e:
+        ap.error(str(e))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    cfg = with_overrides(preset(args.env), json.loads(args.overrides))
     runs = {"gpim": cfg}
     if args.l2:
         runs["l2"] = with_overrides(cfg, {"theta_reward": "l2"})
@@ -195,7 +199,7 @@ def main(argv=None) -> None:
         sigma = {} if args.l2_sigma is None else {"l2_sigma": args.l2_sigma}
         runs["l2_state"] = with_overrides(cfg, {"theta_reward": "l2_state", **sigma})
     result = {"env": args.env, "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
-              "overrides": json.loads(args.overrides), "runs": {}}
+              "overrides": overrides, "runs": {}}
     to_train = set(runs) if args.train is None else set(args.train.split(","))
     if to_train - set(runs):
         ap.error(f"--train names runs {sorted(to_train - set(runs))} that these flags do not make: {sorted(runs)}")

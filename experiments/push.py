@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from gpim_jax.config import preset, with_overrides
+from gpim_jax.config import ConfigError, json_object, preset, with_overrides
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.rollout import rollout
 from gpim_jax.train import eval_goal_tasks, load_run, train
@@ -182,8 +182,11 @@ def main(argv=None) -> dict:
     command = "nice -n 5 .venv/bin/python -m experiments.push " + " ".join(
         shlex.quote(a) for a in argv if a != "--skip-train").strip()
 
-    overrides = json.loads(args.overrides)
-    cfg = with_overrides(preset("push"), overrides)
+    try:
+        overrides = json_object(args.overrides, "--overrides")
+        cfg = with_overrides(preset("push"), overrides)
+    except ConfigError as e:
+        ap.error(str(e))
     run_dir = Path(args.runs) / args.tag
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

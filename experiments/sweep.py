@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-from gpim_jax.config import merge_overrides, preset, with_overrides
+from gpim_jax.config import ConfigError, json_object, merge_overrides, preset, with_overrides
 
 
 def undotted(overrides: dict) -> dict:
@@ -28,24 +28,29 @@ def undotted(overrides: dict) -> dict:
     return out
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
     ap.add_argument("--base", default="nav2d", help="env preset to start from")
     ap.add_argument("--variant", nargs=2, action="append", metavar=("NAME", "JSON"), required=True)
     ap.add_argument("--common", default="{}", help="overrides applied to every variant (JSON)")
     ap.add_argument("--goals", default=None, help=".npy goal states to evaluate every variant on")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     from gpim_jax.train import train
 
+    try:  # every variant is checked before the first one trains
+        common = undotted(json_object(args.common, "--common"))
+        configs = {}
+        for name, js in args.variant:
+            overrides = merge_overrides(common, undotted(json_object(js, f"--variant {name}")))
+            configs[name] = (overrides, with_overrides(preset(args.base), overrides))
+    except ConfigError as e:
+        ap.error(str(e))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    common = json.loads(args.common)
     results = {}
-    for name, js in args.variant:
-        overrides = merge_overrides(undotted(common), undotted(json.loads(js)))
-        cfg = with_overrides(preset(args.base), overrides)
+    for name, (overrides, cfg) in configs.items():
         t0 = time.time()
         summary = train(cfg, out / name, log=lambda s, n=name: print(f"{n}: {s}", flush=True))
         summary["total_wall_s"] = round(time.time() - t0, 1)
