@@ -94,6 +94,9 @@ class GoalEnv(Env):
     # (start, count, offset_dim, feature_dim) of the objects in the observation, for
     # sac.object_attention; None: the env lists no objects
     object_slots: Optional[tuple] = None
+    # (start, stop): observation entries indexed by object identity (not by slot), which
+    # sac.attention_hide_identity keeps out of the object-attention networks' state MLP; None: none
+    identity_slots: Optional[tuple] = None
 
     # -- the goal contract ----------------------------------------------------------------
     def goal_object_mask(self, render_mode: str) -> Optional[tuple]:

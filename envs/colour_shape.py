@@ -124,6 +124,8 @@ class ColourShapeNav(GoalEnv):
     # sac.object_attention: the per-object block of the observation (after the agent's position
     # and the per-combination slots), each object's offset (2) then colour and shape one-hots (4)
     object_slots = (2 + NUM_COMBOS * 3, NUM_OBJECTS, 2, len(COLOURS) + len(SHAPES))
+    # sac.attention_hide_identity: the per-combination present flags and offsets
+    identity_slots = (2, 2 + NUM_COMBOS * 3)
 
     def goal_object_mask(self, render_mode: str):
         """Code goals: goal colour dims match only object colour dims, goal shape dims only object

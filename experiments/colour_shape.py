@@ -11,6 +11,8 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
   (the paper's test), and on grey for comparison.
 * ``heldout_image_factorised``: ``heldout_image`` with π_θ's object attention and the factorised
   encoder (``encoder.factorised``: z = colour half + shape half), the same figures.
+* ``heldout_image_factorised_hide``: that, with π_θ's attention networks leaving the env's
+  per-combination slots out of their state MLP (``sac.attention_hide_identity``).
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -43,6 +45,13 @@ VARIANTS = {
     "heldout_image_factorised": {
         "holdout_goals": "blue_circle", "goal_render": "image",
         "sac": {"theta_object_attention": True, "attention_toward": 10.0},
+        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
+    },
+    # heldout_image_factorised with π_θ's attention networks blind to the per-combination slots
+    # (sac.attention_hide_identity): the goal reaches π_θ's actions only through the attention
+    "heldout_image_factorised_hide": {
+        "holdout_goals": "blue_circle", "goal_render": "image",
+        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True},
         "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
     },
 }

@@ -64,6 +64,14 @@ class SACConfig:
     # one-hot skill, for which goal_linear's one head per skill forms skills faster than attention:
     # session 8). attention_toward then applies to π_θ's actor.
     theta_object_attention: bool = False
+    # Object-attention networks leave the env's ``identity_slots`` (observation entries indexed by
+    # object identity, e.g. colour_shape's per-combination present flags and offsets) out of their
+    # state MLP, so the goal reaches the output only through the attention. With them in, the MLP can
+    # tell goals apart by how the pooled offset matches the identity-indexed ones, whatever object
+    # the attention weights: measured on colour_shape's held-out image seed 4 (session 22), π_θ's
+    # actor attended the red square for every goal and still reached the trained goals, and the
+    # held-out blue circle, which only the attention composes, at 0.06.
+    attention_hide_identity: bool = False
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
     # too; the clip stops a critic that bootstraps from its own overestimates from running away
@@ -84,6 +92,8 @@ class SACConfig:
                "sac.goal_linear and sac.object_attention exclude each other (set one)")
         _check(self.attention_toward == 0 or self.object_attention or self.theta_object_attention,
                "sac.attention_toward needs sac.object_attention or sac.theta_object_attention")
+        _check(not self.attention_hide_identity or self.object_attention or self.theta_object_attention,
+               "sac.attention_hide_identity needs sac.object_attention or sac.theta_object_attention")
         _check(not (self.object_attention and self.theta_object_attention),
                "sac.object_attention (both policies) and sac.theta_object_attention (π_θ only) exclude each other")
 

@@ -82,6 +82,9 @@ class ObjectAttention(nn.Module):
     slots: tuple
     mask: Optional[tuple] = None
     return_pooled: bool = False  # also return the pooled offset: ``(out, pooled)``
+    # (start, stop) of the state outside the object block that the MLP leaves out too (None: none):
+    # the env's identity-indexed entries, sac.attention_hide_identity
+    hide: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features, extra=None):
@@ -94,17 +97,22 @@ class ObjectAttention(nn.Module):
         b = self.param("b", nn.initializers.zeros, (fd,))
         pooled, _, _ = attend_objects(goal, offsets, feats, A, b, self.mask)
         parts = [state[..., :start], state[..., end:], pooled]
+        if self.hide is not None:
+            lo, hi = self.hide
+            if not 0 <= lo <= hi <= start:
+                raise ValueError(f"hide {self.hide} must lie before the object block (start {start})")
+            parts[0] = jnp.concatenate([state[..., :lo], state[..., hi:start]], axis=-1)
         if extra is not None:
             parts.append(extra)
         out = MLP(self.hidden, out=self.out)(jnp.concatenate(parts, axis=-1))
         return (out, pooled) if self.return_pooled else out
 
 
-def goal_head(hidden, out, split, slots, mask):
+def goal_head(hidden, out, split, slots, mask, hide=None):
     """The goal-structured output module of the actor and critics: :class:`ObjectAttention`
     where ``slots`` is given, else :class:`GoalLinear`."""
     if slots is not None:
-        return ObjectAttention(hidden, out, split, slots, mask)
+        return ObjectAttention(hidden, out, split, slots, mask, hide=hide)
     return GoalLinear(hidden, out, split)
 
 
@@ -117,6 +125,7 @@ class TanhGaussianActor(nn.Module):
     split: Optional[int] = None
     slots: Optional[tuple] = None  # with split: ObjectAttention over these object slots
     mask: Optional[tuple] = None
+    hide: Optional[tuple] = None  # see ObjectAttention
     # with slots: the mean gets c · (the attended object's offset), c a learnt scalar starting at
     # this value (0: none): "move toward the attended object" as the initial behaviour
     toward: float = 0.0
@@ -125,12 +134,12 @@ class TanhGaussianActor(nn.Module):
     def __call__(self, features):
         if self.split is not None and self.slots is not None and self.toward:
             out, pooled = ObjectAttention(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask,
-                                          return_pooled=True)(features)
+                                          return_pooled=True, hide=self.hide)(features)
             c = self.param("toward", nn.initializers.constant(self.toward), ())
             mean, log_std = out[..., : self.action_size] + c * pooled, out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         if self.split is not None:
-            out = goal_head(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask)(features)
+            out = goal_head(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask, self.hide)(features)
             mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         h = MLP(self.hidden)(features)
@@ -151,11 +160,12 @@ class TwinCritic(nn.Module):
     split: Optional[int] = None  # see GoalLinear
     slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
     mask: Optional[tuple] = None
+    hide: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features, action):
         if self.split is not None:
-            head = lambda: goal_head(self.hidden, 1, self.split, self.slots, self.mask)(features, action)[..., 0]  # noqa: E731
+            head = lambda: goal_head(self.hidden, 1, self.split, self.slots, self.mask, self.hide)(features, action)[..., 0]  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         x = jnp.concatenate([features, action], axis=-1)
         q1 = MLP(self.hidden, out=1)(x)[..., 0]
@@ -171,11 +181,12 @@ class CategoricalActor(nn.Module):
     split: Optional[int] = None  # see GoalLinear
     slots: Optional[tuple] = None  # see ObjectAttention
     mask: Optional[tuple] = None
+    hide: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            return goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask)(features)
+            return goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask, self.hide)(features)
         return MLP(self.hidden, out=self.num_actions)(features)
 
 
@@ -187,11 +198,12 @@ class TwinDiscreteCritic(nn.Module):
     split: Optional[int] = None  # see GoalLinear
     slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
     mask: Optional[tuple] = None
+    hide: Optional[tuple] = None
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            head = lambda: goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask)(features)  # noqa: E731
+            head = lambda: goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask, self.hide)(features)  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         q1 = MLP(self.hidden, out=self.num_actions)(features)
         q2 = MLP(self.hidden, out=self.num_actions)(features)

@@ -72,6 +72,8 @@ class SAC:
     # networks.ObjectAttention. Hashable tuples, so that SAC stays a static argument.
     object_slots: Optional[tuple] = None
     goal_mask: Optional[tuple] = None
+    # (start, stop) of the state the attention networks' MLP leaves out (sac.attention_hide_identity)
+    trunk_hide: Optional[tuple] = None
 
     # -- networks -------------------------------------------------------------------------
     @property
@@ -96,7 +98,9 @@ class SAC:
 
     @property
     def net_kwargs(self) -> dict:
-        return {"split": self.split, "slots": self.slots, "mask": self.goal_mask if self.slots else None}
+        slots = self.slots
+        return {"split": self.split, "slots": slots, "mask": self.goal_mask if slots else None,
+                "hide": self.trunk_hide if slots else None}
 
     @property
     def actor(self) -> TanhGaussianActor:

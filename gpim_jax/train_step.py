@@ -163,6 +163,13 @@ class GPIM:
                     raise ConfigError(f"env {self.env.name!r}: goal_object_mask({mode!r}) must be [{width}, {fd}] "
                                       f"(goal width, object feature width), got [{len(theta_mask)}, "
                                       f"{'/'.join(map(str, cols))}]")
+        hide = None
+        if cfg.sac.attention_hide_identity:
+            hide = self.env.identity_slots
+            if hide is None or not 0 <= int(hide[0]) <= int(hide[1]) <= slots[0]:
+                raise ConfigError(f"sac.attention_hide_identity needs the env's identity_slots (start, stop) before its "
+                                  f"object block (start {slots[0]}); {self.env.name!r} gives {hide}")
+            hide = (int(hide[0]), int(hide[1]))
         fuse = fusable and cfg.fuse_updates != "off"
         if fuse:  # one network shape for both: goal features zero-padded to one width
             width = max(cfg.num_skills, int(np.prod(self.goal_spec.shape)))
@@ -172,14 +179,16 @@ class GPIM:
         # π_μ's goal features are the one-hot skill (width K): no mask, each skill its own preferences
         mu_cfg, theta_cfg = cfg.sac, cfg.sac
         if cfg.sac.theta_object_attention:  # π_θ alone attends; π_μ keeps its networks
-            mu_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, attention_toward=0.0)
+            mu_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, attention_toward=0.0,
+                                         attention_hide_identity=False)
             theta_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, goal_linear=False,
                                             object_attention=True)
         object.__setattr__(self, "mu_sac", sac_cls(mu_cfg, self.env.action_size, mu_encoder, obs_size,
-                                                     object_slots=slots if mu_cfg.object_attention else None))
+                                                     object_slots=slots if mu_cfg.object_attention else None,
+                                                     trunk_hide=hide if mu_cfg.object_attention else None))
         object.__setattr__(self, "theta_sac",
                            sac_cls(theta_cfg, self.env.action_size, encoder, obs_size,
-                                   object_slots=slots, goal_mask=theta_mask))
+                                   object_slots=slots, goal_mask=theta_mask, trunk_hide=hide))
         lockstep = cfg.lockstep_rollouts == "on" or (
             cfg.lockstep_rollouts == "auto" and cfg.goal_mode == "trajectory" and not cfg.overlap_rollouts
             and self.env.goal_free_reset

@@ -212,3 +212,75 @@ def test_attention_toward_starts_every_skill_toward_its_preferred_object(env):
     assert np.all(np.asarray(mean[:, 0]) > 1.0)
     state, m = jax.jit(gpim.train_step)(state)
     assert all(np.isfinite(float(v)) for v in m.values())
+
+
+def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_networks(env):
+    """sac.attention_hide_identity: the actor's and critics' outputs do not depend on the env's
+    identity_slots (colour_shape: per-combination present flags and offsets), so the goal reaches
+    them only through the attention; without it they do. π_μ's networks are not affected."""
+    lo, hi = env.identity_slots
+    assert (lo, hi) == (2, 14) and hi <= env.object_slots[0]
+    names, pos = ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]
+    obs = _obs(env, names, pos)[None]
+    # the identity slots are where the per-combination offsets are: blue circle (combo 2) at (8, 2)
+    np.testing.assert_allclose(np.asarray(obs[0, lo + 2 * 3: lo + 2 * 3 + 3]), [1.0, 0.3, -0.3], atol=1e-6)
+    scrambled = obs.at[..., lo:hi].set(jax.random.normal(jax.random.PRNGKey(3), (1, hi - lo)))
+    goal = _code("blue", "circle")[None]
+    action = jnp.full((1, 2), 0.3)
+    for hide, same in ((None, False), ((lo, hi), True)):
+        sac = SAC(SACConfig(hidden=16, object_attention=True, attention_toward=10.0), 2,
+                  state_size=env.observation_size, object_slots=env.object_slots,
+                  goal_mask=env.goal_object_mask("code"), trunk_hide=hide)
+        params = sac.init(jax.random.PRNGKey(0), Obs(obs, goal)).params
+
+        def out(o):
+            f = sac.join(o, goal)
+            return np.concatenate([np.concatenate(sac.actor.apply(params["actor"], f), -1).ravel(),
+                                   np.asarray(sac.critic.apply(params["critic"], f, action)).ravel()])
+
+        diff = np.abs(out(obs) - out(scrambled)).max()
+        assert (diff < 1e-6) if same else (diff > 1e-4), (hide, diff)
+    cfg = with_overrides(preset("colour_shape"), {
+        "num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
+        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True}})
+    gpim = GPIM(cfg, env)
+    assert gpim.theta_sac.trunk_hide == (lo, hi) and gpim.mu_sac.trunk_hide is None
+    assert not gpim.mu_sac.config.attention_hide_identity
+    state = gpim.init(jax.random.PRNGKey(0))
+    state, m = jax.jit(gpim.train_step)(state)
+    assert all(np.isfinite(float(v)) for v in m.values())
+    # π_θ's state MLP reads agent (2) + pooled offset (2) (+ action for the critic): 12 inputs fewer
+    kernel = state.theta.params["actor"]["params"]["ObjectAttention_0"]["MLP_0"]["Dense_0"]["kernel"]
+    assert kernel.shape[0] == 2 + 2
+
+
+def test_attention_hide_identity_config_errors(env):
+    with pytest.raises(ConfigError, match="attention_hide_identity needs sac.object_attention"):
+        SACConfig(attention_hide_identity=True)
+
+    class NoIdentity(ColourShapeNav):
+        identity_slots = None
+
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "sac": {"theta_object_attention": True,
+                                                                         "attention_hide_identity": True}})
+    with pytest.raises(ConfigError, match="needs the env's identity_slots"):
+        GPIM(cfg, NoIdentity())
+
+    class Overlapping(ColourShapeNav):
+        identity_slots = (2, 20)  # runs into the object block (from 14)
+
+    with pytest.raises(ConfigError, match="before its object block"):
+        GPIM(cfg, Overlapping())
+
+
+def test_colour_shape_attention_tool_uses_the_envs_object_features(env):
+    """experiments.colour_shape_attention scores each combination by the features the env puts in
+    its object slots (so its score table is the one π_θ's networks compute)."""
+    from experiments.colour_shape_attention import combo_features
+
+    start, count, od, fd = env.object_slots
+    names = ["red_circle", "red_square", "blue_circle", "blue_square"]
+    for c, name in enumerate(names):
+        others = [n for n in names if n != name][:2]
+        obs = np.asarray(_obs(env, [name] + others, [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]))
+        np.testing.assert_array_equal(obs[start + od: start + od + fd], combo_features()[c])
