@@ -70,7 +70,9 @@ class SACConfig:
     # tell goals apart by how the pooled offset matches the identity-indexed ones, whatever object
     # the attention weights: measured on colour_shape's held-out image seed 4 (session 22), π_θ's
     # actor attended the red square for every goal and still reached the trained goals, and the
-    # held-out blue circle, which only the attention composes, at 0.06.
+    # held-out blue circle, which only the attention composes, at 0.06. With the flag on, the
+    # attention of seeds 4 and 5 collapsed to one object for every goal instead (session 22,
+    # experiments/results/colour_shape/README.md), so it stays off by default.
     attention_hide_identity: bool = False
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
