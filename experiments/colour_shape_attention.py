@@ -1,70 +1,91 @@
-"""What π_θ's object attention prefers in a colour_shape run with object-attention networks.
+"""Where the object-attention networks of a colour_shape run look (``sac.object_attention`` or
+``sac.theta_object_attention``).
 
     python -m experiments.colour_shape_attention RUN_DIR
 
-For each of the four goals (red circle, red square, blue circle, blue square: rows) prints the
-goal features π_θ gets (the code, or the encoder's z for image goals), then, for the actor and
-each critic head, the attention score gᵀ (A ⊙ mask) f_o + bᵀ f_o of each object kind o (columns,
-same order) and the softmax weights over a scene holding all four. A diagonal score matrix
-(each goal prefers its own object, the held-out blue circle included) is the attention that
-composes colour and shape; an actor whose rows all prefer one object reaches goals some other
-way (the state MLP reading identity-indexed slots, ``sac.attention_hide_identity``).
+1. Per goal combination (rows red circle, red square, blue circle, blue square), the goal features
+   π_θ gets (the code, or the encoder's z for image goals), then for π_θ's actor and each critic
+   head the attention score gᵀ (A ⊙ mask) f_o + bᵀ f_o of each object kind o (columns, same
+   order), the softmax over a scene holding all four, and the most attended kind. A diagonal
+   table (each goal prefers its own object, the held-out blue circle included) is the attention
+   that composes colour and shape; an actor whose rows prefer another object reaches goals some
+   other way (its state MLP reading identity-indexed slots, ``sac.attention_hide_identity``).
+2. On 2000 fresh layouts: for π_θ's actor and each critic head, the mean attention weight on the
+   goal's own object, per goal combination (over layouts that hold it); for π_μ's actor (where it
+   attends), per skill, the mean weight on each combination when it is present.
 """
-
-from __future__ import annotations
-
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.colour_shape import COLOURS, SHAPES, NUM_COMBOS
+from envs.colour_shape import COLOURS, NUM_COMBOS, SHAPES, combo_code
+from gpim_jax.networks import attend_objects
 from gpim_jax.train import load_run
 
-NAMES = ("RC", "RS", "BC", "BS")
+NAMES = tuple(f"{c} {s}" for c in COLOURS for s in SHAPES)  # in combo_index order
+SHORT = tuple(f"{c[0]}{s[0]}".upper() for c in COLOURS for s in SHAPES)  # RC RS BC BS
 
 
-def combo_features() -> np.ndarray:
-    """``[4, F]``: the object features (colour one-hot ++ shape one-hot) of each combination."""
-    nc, ns = len(COLOURS), len(SHAPES)
-    f = np.zeros((NUM_COMBOS, nc + ns), np.float32)
-    for c in range(NUM_COMBOS):
-        f[c, c // ns] = 1.0
-        f[c, nc + c % ns] = 1.0
-    return f
+def heads(params):
+    return {k: v for k, v in params["params"].items() if k.startswith("ObjectAttention")}
 
 
-def attention_tables(run_dir) -> dict:
-    """``{"goal_features": [4, G], "<net>": {"score": [4, 4], "weights": [4, 4]}}`` of a run."""
-    gpim, state = load_run(run_dir)
-    sac = gpim.theta_sac
-    if sac.slots is None:
-        raise ValueError(f"{run_dir}: π_θ has no object attention (sac.object_attention / theta_object_attention)")
-    params = state.theta.params
-    goals = gpim.render(gpim.env.view_of_combo(jnp.arange(NUM_COMBOS)))
-    z = np.asarray(sac.encode_goal(params["encoder"], goals))
-    feats = combo_features()
-    mask = np.ones((z.shape[-1], feats.shape[-1]), np.float32) if sac.goal_mask is None else np.asarray(sac.goal_mask)
-    out = {"goal_features": z}
+def score_tables(gpim, state) -> dict:
+    """``{"goal_features": [C, G], "<net>/<head>": score [C goals, C object kinds]}`` of π_θ."""
+    sac, st = gpim.theta_sac, state.theta
+    combos = jnp.arange(NUM_COMBOS)
+    goal = sac.encode_goal(st.params["encoder"], gpim.render(gpim.env.view_of_combo(combos)))
+    kinds = jnp.broadcast_to(jax.vmap(combo_code)(combos), (NUM_COMBOS,) * 2 + (len(COLOURS) + len(SHAPES),))
+    offsets = jnp.zeros(kinds.shape[:-1] + (gpim.env.object_slots[2],))
+    out = {"goal_features": np.asarray(goal)}
     for net in ("actor", "critic"):
-        heads = sorted(k for k in params[net]["params"] if k.startswith("ObjectAttention_"))
-        for h in heads:
-            p = params[net]["params"][h]
-            score = z @ (np.asarray(p["A"]) * mask) @ feats.T + feats @ np.asarray(p["b"])
-            w = np.exp(score - score.max(-1, keepdims=True))
-            out[f"{net}/{h}"] = {"score": score, "weights": w / w.sum(-1, keepdims=True)}
+        for name, h in heads(st.params[net]).items():
+            _, _, score = attend_objects(goal, offsets, kinds, h["A"], h["b"], sac.goal_mask)
+            out[f"{net}/{name}"] = np.asarray(score)
     return out
 
 
-def main(run_dir: str) -> None:
-    tables = attention_tables(run_dir)
+def main(run_dir):
+    gpim, state = load_run(run_dir)
+    env = gpim.env
     np.set_printoptions(precision=2, suppress=True, linewidth=120)
-    print("goal features (rows RC RS BC BS):")
+    tables = score_tables(gpim, state)
+    print(f"goal features (rows {' '.join(SHORT)}):")
     print(tables.pop("goal_features"))
-    for name, t in tables.items():
-        print(f"{name}: score[goal, object] and softmax weights over RC RS BC BS")
-        for g, s, w in zip(NAMES, t["score"], t["weights"]):
-            print(f"  goal {g}  score {np.array2string(s)}  weights {np.array2string(w)}  -> {NAMES[int(s.argmax())]}")
+    for name, score in tables.items():
+        print(f"theta {name}: score[goal, object] and softmax weights over {' '.join(SHORT)}")
+        for g, s in zip(SHORT, score):
+            w = np.exp(s - s.max())
+            print(f"  goal {g}  score {np.array2string(s)}  weights {np.array2string(w / w.sum())}"
+                  f"  -> {SHORT[int(s.argmax())]}")
+    start, count, od, fd = env.object_slots
+    s0 = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(7), 2000))
+    combos = s0.pipeline_state["combos"]
+    objs = s0.obs[:, start:start + count * (od + fd)].reshape(-1, count, od + fd)
+    off, feats = objs[..., :od], objs[..., od:]
+    n = off.shape[0]
+    sac, st = gpim.theta_sac, state.theta
+    for net in ("actor", "critic"):
+        for name, h in heads(st.params[net]).items():
+            row = []
+            for c in range(NUM_COMBOS):
+                has = (combos == c).any(-1)
+                goal = sac.encode_goal(st.params["encoder"], gpim.render(env.view_of_combo(jnp.full((n,), c))))
+                _, w, _ = attend_objects(goal, off, feats, h["A"], h["b"], sac.goal_mask)
+                row.append(f"{NAMES[c]} {float(jnp.sum(w * (combos == c), -1)[has].mean()):.2f}")
+            print(f"theta {net} {name}: weight on the goal's object:", " | ".join(row))
+    K = gpim.config.num_skills
+    for name, h in heads(state.mu.params["actor"]).items():
+        for k in range(K):
+            goal = jnp.broadcast_to(jax.nn.one_hot(k, K), (n, K))
+            _, w, _ = attend_objects(goal, off, feats, h["A"], h["b"], None)
+            per = [float(jnp.sum(w * (combos == c), -1)[(combos == c).any(-1)].mean()) for c in range(NUM_COMBOS)]
+            print(f"mu actor skill {k}: weight when present:", " | ".join(f"{NAMES[c]} {per[c]:.2f}" for c in range(NUM_COMBOS)))
+    for who, s in (("theta", state.theta), ("mu", state.mu)):
+        if "toward" in s.params["actor"]["params"]:
+            print(f"{who} actor toward c = {float(s.params['actor']['params']['toward']):.2f}")
 
 
 if __name__ == "__main__":

@@ -273,14 +273,26 @@ def test_attention_hide_identity_config_errors(env):
         GPIM(cfg, Overlapping())
 
 
-def test_colour_shape_attention_tool_uses_the_envs_object_features(env):
-    """experiments.colour_shape_attention scores each combination by the features the env puts in
-    its object slots (so its score table is the one π_θ's networks compute)."""
-    from experiments.colour_shape_attention import combo_features
 
+def test_colour_shape_attention_tool_scores_what_the_networks_score(env):
+    """experiments.colour_shape_attention's table entry [goal, kind] is the score π_θ's attention
+    gives an object of that kind in a real observation (same features, mask and parameters)."""
+    from experiments.colour_shape_attention import heads, score_tables
+
+    cfg = with_overrides(preset("colour_shape"), {"num_envs": 4, "holdout_goals": "blue_circle",
+                                                  "sac": {"theta_object_attention": True}})
+    gpim = GPIM(cfg, env)
+    state = gpim.init(jax.random.PRNGKey(1))
+    tables = score_tables(gpim, state)
+    assert set(tables) == {"goal_features", "actor/ObjectAttention_0", "critic/ObjectAttention_0",
+                           "critic/ObjectAttention_1"}
     start, count, od, fd = env.object_slots
-    names = ["red_circle", "red_square", "blue_circle", "blue_square"]
-    for c, name in enumerate(names):
-        others = [n for n in names if n != name][:2]
-        obs = np.asarray(_obs(env, [name] + others, [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]))
-        np.testing.assert_array_equal(obs[start + od: start + od + fd], combo_features()[c])
+    names = ["blue_square", "red_circle", "blue_circle"]  # kinds 3, 0, 2
+    obs = _obs(env, names, [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
+    objs = obs[start:].reshape(count, od + fd)
+    h = heads(state.theta.params["actor"])["ObjectAttention_0"]
+    for g in range(4):
+        goal = gpim.theta_sac.encode_goal(state.theta.params["encoder"],
+                                          gpim.render(env.view_of_combo(jnp.array([g]))))
+        _, _, score = attend_objects(goal[0], objs[:, :od], objs[:, od:], h["A"], h["b"], gpim.theta_sac.goal_mask)
+        np.testing.assert_allclose(np.asarray(score), tables["actor/ObjectAttention_0"][g, [3, 0, 2]], atol=1e-5)
