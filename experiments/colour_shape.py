@@ -15,7 +15,8 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
   per-combination slots out of their state MLP (``sac.attention_hide_identity``).
 * ``heldout_code_attend`` / ``heldout_image_factorised_attend``: π_θ's object attention as its
   only goal path: per-combination slots hidden and no goal-independent score term
-  (``sac.attention_bias`` false).
+  (``sac.attention_bias`` false). ``heldout_code_attend_soft``: the same with A ~ N(0, 0.1²) at init
+  (``sac.attention_init_scale``).
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -65,6 +66,13 @@ VARIANTS = {
         "holdout_goals": "blue_circle",
         "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
                 "attention_bias": False},
+    },
+    # heldout_code_attend with the attention's A starting near 0 (sac.attention_init_scale 0.1): every
+    # goal's attention starts near uniform, so the colour / shape sign is chosen by the data
+    "heldout_code_attend_soft": {
+        "holdout_goals": "blue_circle",
+        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
+                "attention_bias": False, "attention_init_scale": 0.1},
     },
     # the same for image goals through the factorised encoder
     "heldout_image_factorised_attend": {

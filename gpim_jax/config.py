@@ -83,6 +83,14 @@ class SACConfig:
     # attention_hide_identity (``--variant heldout_code_attend``) held-out code seeds 5 / 2 / 1 give
     # 0.96 / 0.96 / 0.18 (were 0.34 / 0.60 / 0.06); not yet the preset's default: 4 seeds not rerun.
     attention_bias: bool = True
+    # The standard deviation of the attention's A at init (A ~ N(0, s²)). With ±1 goal codes and
+    # colour / shape mask blocks, the sign of one scalar per factor (A's diagonal minus its
+    # off-diagonal) decides at init whether a goal prefers its own colour (shape) or the other one;
+    # with s = 1 that preference starts at a softmax gap of ~2 and the networks of some seeds never
+    # undo a wrong sign (colour_shape held-out code seed 0, session 24: π_θ's actor and critic
+    # kept the colour-flipped attention they started with). A small s starts every goal's
+    # attention near uniform, so the data, not the init, choose the sign.
+    attention_init_scale: float = 1.0
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
     # too; the clip stops a critic that bootstraps from its own overestimates from running away
@@ -107,6 +115,9 @@ class SACConfig:
                "sac.attention_hide_identity needs sac.object_attention or sac.theta_object_attention")
         _check(self.attention_bias or self.object_attention or self.theta_object_attention,
                "sac.attention_bias false needs sac.object_attention or sac.theta_object_attention")
+        _check(self.attention_init_scale > 0, f"sac.attention_init_scale must be > 0, got {self.attention_init_scale}")
+        _check(self.attention_init_scale == 1.0 or self.object_attention or self.theta_object_attention,
+               "sac.attention_init_scale needs sac.object_attention or sac.theta_object_attention")
         _check(not (self.object_attention and self.theta_object_attention),
                "sac.object_attention (both policies) and sac.theta_object_attention (π_θ only) exclude each other")
 

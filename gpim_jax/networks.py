@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Optional, Sequence
 
 import distrax
@@ -61,47 +62,61 @@ def attend_objects(goal, offsets, feats, A, b, mask=None):
     return pooled, w, score
 
 
+@dataclasses.dataclass(frozen=True)
+class AttentionSpec:
+    """How the goal-structured networks attend objects (:class:`ObjectAttention`); hashable, so
+    that it can be a flax module attribute.
+
+    ``slots = (start, count, offset_dim, feature_dim)``: ``count`` objects from ``start`` on in the
+    state, each its offset from the agent then its features (e.g. colour and shape one-hots).
+    ``mask`` (``[G][F]`` of 0/1, None = all ones): which goal features may match which object
+    features. ``hide``: (start, stop) of the state before the object block that the MLP leaves out
+    too (the env's identity-indexed entries, sac.attention_hide_identity; None: none). ``bias``: the
+    goal-independent score term bᵀ f_n (False: b = 0, not a parameter). ``init_scale``: the
+    standard deviation of A at init (sac.attention_init_scale)."""
+
+    slots: tuple
+    mask: Optional[tuple] = None
+    hide: Optional[tuple] = None
+    bias: bool = True
+    init_scale: float = 1.0
+
+
 class ObjectAttention(nn.Module):
     """An output that reads the goal only through an attention over the objects of the state.
 
     ``features`` = state ++ goal features (the first ``split`` entries are the state). The env
-    declares its object slots in the state, ``slots = (start, count, offset_dim, feature_dim)``:
-    ``count`` objects from ``start`` on, each its offset from the agent then its features (e.g.
-    colour and shape one-hots). The goal scores every object, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n
-    (A ~ N(0, 1) at init, so that different one-hot skills start with different preferences; b = 0),
-    and the softmax-weighted offset pooled = Σ_n w_n offset_n goes, with the state outside the
-    object block (and ``extra``, e.g. a critic's action), into an MLP. The object block itself is
-    left out of the trunk, so the output does not depend on the order of the objects. ``mask``
-    (``[G, F]`` of 0/1, None = all ones) says which goal features may match which object
-    features: with colour↔colour and shape↔shape blocks, the score is a sum of a colour term and a
-    shape term, so a held-out colour-shape code attends the object that matches both."""
+    declares its object slots in the state (``spec.slots``, :class:`AttentionSpec`). The goal
+    scores every object, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n (A ~ N(0, init_scale²) at init, so
+    that different one-hot skills start with different preferences; b = 0), and the
+    softmax-weighted offset pooled = Σ_n w_n offset_n goes, with the state outside the object
+    block (and ``extra``, e.g. a critic's action), into an MLP. The object block itself is left
+    out of the trunk, so the output does not depend on the order of the objects. With
+    colour↔colour and shape↔shape blocks in ``spec.mask``, the score is a sum of a colour term and
+    a shape term, so a held-out colour-shape code attends the object that matches both."""
 
     hidden: Sequence[int]
     out: int
     split: int
-    slots: tuple
-    mask: Optional[tuple] = None
+    spec: AttentionSpec
     return_pooled: bool = False  # also return the pooled offset: ``(out, pooled)``
-    # (start, stop) of the state outside the object block that the MLP leaves out too (None: none):
-    # the env's identity-indexed entries, sac.attention_hide_identity
-    hide: Optional[tuple] = None
-    bias: bool = True  # the goal-independent term bᵀ f_n (False: b = 0, not a parameter)
 
     @nn.compact
     def __call__(self, features, extra=None):
+        spec = self.spec
         state, goal = features[..., : self.split], features[..., self.split:]
-        start, count, od, fd = self.slots
+        start, count, od, fd = spec.slots
         end = start + count * (od + fd)
         objs = state[..., start:end].reshape(state.shape[:-1] + (count, od + fd))
         offsets, feats = objs[..., :od], objs[..., od:]
-        A = self.param("A", nn.initializers.normal(1.0), (goal.shape[-1], fd))
-        b = self.param("b", nn.initializers.zeros, (fd,)) if self.bias else jnp.zeros((fd,), A.dtype)
-        pooled, _, _ = attend_objects(goal, offsets, feats, A, b, self.mask)
+        A = self.param("A", nn.initializers.normal(spec.init_scale), (goal.shape[-1], fd))
+        b = self.param("b", nn.initializers.zeros, (fd,)) if spec.bias else jnp.zeros((fd,), A.dtype)
+        pooled, _, _ = attend_objects(goal, offsets, feats, A, b, spec.mask)
         parts = [state[..., :start], state[..., end:], pooled]
-        if self.hide is not None:
-            lo, hi = self.hide
+        if spec.hide is not None:
+            lo, hi = spec.hide
             if not 0 <= lo <= hi <= start:
-                raise ValueError(f"hide {self.hide} must lie before the object block (start {start})")
+                raise ValueError(f"hide {spec.hide} must lie before the object block (start {start})")
             parts[0] = jnp.concatenate([state[..., :lo], state[..., hi:start]], axis=-1)
         if extra is not None:
             parts.append(extra)
@@ -109,11 +124,11 @@ class ObjectAttention(nn.Module):
         return (out, pooled) if self.return_pooled else out
 
 
-def goal_head(hidden, out, split, slots, mask, hide=None, bias=True):
+def goal_head(hidden, out, split, attention: Optional[AttentionSpec] = None):
     """The goal-structured output module of the actor and critics: :class:`ObjectAttention`
-    where ``slots`` is given, else :class:`GoalLinear`."""
-    if slots is not None:
-        return ObjectAttention(hidden, out, split, slots, mask, hide=hide, bias=bias)
+    where ``attention`` is given, else :class:`GoalLinear`."""
+    if attention is not None:
+        return ObjectAttention(hidden, out, split, attention)
     return GoalLinear(hidden, out, split)
 
 
@@ -124,24 +139,21 @@ class TanhGaussianActor(nn.Module):
     hidden: Sequence[int]
     action_size: int
     split: Optional[int] = None
-    slots: Optional[tuple] = None  # with split: ObjectAttention over these object slots
-    mask: Optional[tuple] = None
-    hide: Optional[tuple] = None  # see ObjectAttention
-    bias: bool = True  # see ObjectAttention
+    attention: Optional[AttentionSpec] = None  # with split: ObjectAttention, else GoalLinear
     # with slots: the mean gets c · (the attended object's offset), c a learnt scalar starting at
     # this value (0: none): "move toward the attended object" as the initial behaviour
     toward: float = 0.0
 
     @nn.compact
     def __call__(self, features):
-        if self.split is not None and self.slots is not None and self.toward:
-            out, pooled = ObjectAttention(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask,
-                                          return_pooled=True, hide=self.hide, bias=self.bias)(features)
+        if self.split is not None and self.attention is not None and self.toward:
+            out, pooled = ObjectAttention(self.hidden, 2 * self.action_size, self.split, self.attention,
+                                          return_pooled=True)(features)
             c = self.param("toward", nn.initializers.constant(self.toward), ())
             mean, log_std = out[..., : self.action_size] + c * pooled, out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         if self.split is not None:
-            out = goal_head(self.hidden, 2 * self.action_size, self.split, self.slots, self.mask, self.hide, self.bias)(features)
+            out = goal_head(self.hidden, 2 * self.action_size, self.split, self.attention)(features)
             mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         h = MLP(self.hidden)(features)
@@ -160,15 +172,12 @@ class TwinCritic(nn.Module):
 
     hidden: Sequence[int]
     split: Optional[int] = None  # see GoalLinear
-    slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
-    mask: Optional[tuple] = None
-    hide: Optional[tuple] = None
-    bias: bool = True
+    attention: Optional[AttentionSpec] = None  # see ObjectAttention (each head its own attention)
 
     @nn.compact
     def __call__(self, features, action):
         if self.split is not None:
-            head = lambda: goal_head(self.hidden, 1, self.split, self.slots, self.mask, self.hide, self.bias)(features, action)[..., 0]  # noqa: E731
+            head = lambda: goal_head(self.hidden, 1, self.split, self.attention)(features, action)[..., 0]  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         x = jnp.concatenate([features, action], axis=-1)
         q1 = MLP(self.hidden, out=1)(x)[..., 0]
@@ -182,15 +191,12 @@ class CategoricalActor(nn.Module):
     hidden: Sequence[int]
     num_actions: int
     split: Optional[int] = None  # see GoalLinear
-    slots: Optional[tuple] = None  # see ObjectAttention
-    mask: Optional[tuple] = None
-    hide: Optional[tuple] = None
-    bias: bool = True
+    attention: Optional[AttentionSpec] = None  # see ObjectAttention
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            return goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask, self.hide, self.bias)(features)
+            return goal_head(self.hidden, self.num_actions, self.split, self.attention)(features)
         return MLP(self.hidden, out=self.num_actions)(features)
 
 
@@ -200,15 +206,12 @@ class TwinDiscreteCritic(nn.Module):
     hidden: Sequence[int]
     num_actions: int
     split: Optional[int] = None  # see GoalLinear
-    slots: Optional[tuple] = None  # see ObjectAttention (each head its own attention)
-    mask: Optional[tuple] = None
-    hide: Optional[tuple] = None
-    bias: bool = True
+    attention: Optional[AttentionSpec] = None  # see ObjectAttention (each head its own attention)
 
     @nn.compact
     def __call__(self, features):
         if self.split is not None:
-            head = lambda: goal_head(self.hidden, self.num_actions, self.split, self.slots, self.mask, self.hide, self.bias)(features)  # noqa: E731
+            head = lambda: goal_head(self.hidden, self.num_actions, self.split, self.attention)(features)  # noqa: E731
             return jnp.stack([head(), head()], axis=0)
         q1 = MLP(self.hidden, out=self.num_actions)(features)
         q2 = MLP(self.hidden, out=self.num_actions)(features)

@@ -24,6 +24,7 @@ from flax import struct
 
 from gpim_jax.config import SACConfig
 from gpim_jax.networks import (
+    AttentionSpec,
     CategoricalActor,
     IdentityEncoder,
     TanhGaussianActor,
@@ -99,8 +100,10 @@ class SAC:
     @property
     def net_kwargs(self) -> dict:
         slots = self.slots
-        return {"split": self.split, "slots": slots, "mask": self.goal_mask if slots else None,
-                "hide": self.trunk_hide if slots else None, "bias": self.config.attention_bias if slots else True}
+        attention = None if slots is None else AttentionSpec(
+            slots, mask=self.goal_mask, hide=self.trunk_hide, bias=self.config.attention_bias,
+            init_scale=self.config.attention_init_scale)
+        return {"split": self.split, "attention": attention}
 
     @property
     def actor(self) -> TanhGaussianActor:

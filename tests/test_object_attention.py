@@ -329,3 +329,31 @@ def test_attention_bias_off_makes_the_attended_object_depend_on_the_goal_alone(e
     np.testing.assert_allclose(np.asarray(s1 - s0), np.asarray(objs[..., od:] @ b), atol=1e-5)
     with pytest.raises(ConfigError, match="attention_bias false needs"):
         SACConfig(attention_bias=False)
+
+
+def test_attention_init_scale_sets_the_spread_of_A_for_theta_only(env):
+    """sac.attention_init_scale s: every attention A of π_θ starts as N(0, s²) (its entries'
+    standard deviation over all heads is s within sampling error, and scaling s scales A for the
+    same key), π_μ's networks keep the default, and it needs an attention."""
+    from experiments.colour_shape_attention import heads
+
+    def theta_As(scale):
+        cfg = with_overrides(preset("colour_shape"), {
+            "num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
+            "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_init_scale": scale}})
+        gpim = GPIM(cfg, env)
+        assert gpim.mu_sac.config.attention_init_scale == 1.0
+        state = gpim.init(jax.random.PRNGKey(0))
+        return [np.asarray(h["A"]) for net in ("actor", "critic")
+                for h in heads(state.theta.params[net]).values()]
+
+    one, tenth = theta_As(1.0), theta_As(0.1)
+    assert len(one) == 3  # the actor's head and both critic heads
+    for a, b in zip(one, tenth):
+        np.testing.assert_allclose(b, 0.1 * a, rtol=1e-5, atol=1e-7)
+    spread = np.concatenate([a.ravel() for a in one]).std()
+    assert 0.7 < spread < 1.3, spread
+    with pytest.raises(ConfigError, match="attention_init_scale must be > 0"):
+        SACConfig(theta_object_attention=True, attention_init_scale=0.0)
+    with pytest.raises(ConfigError, match="attention_init_scale needs"):
+        SACConfig(attention_init_scale=0.1)
