@@ -16,7 +16,7 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
 * ``heldout_code_attend`` / ``heldout_image_factorised_attend``: π_θ's object attention as its
   only goal path: per-combination slots hidden and no goal-independent score term
   (``sac.attention_bias`` false). ``heldout_code_attend_soft``: the same with A ~ N(0, 0.1²) at init
-  (``sac.attention_init_scale``).
+  (``sac.attention_init_scale``); ``heldout_code_attend_uniform``: that, and no ``attention_toward``.
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -72,6 +72,14 @@ VARIANTS = {
     "heldout_code_attend_soft": {
         "holdout_goals": "blue_circle",
         "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
+                "attention_bias": False, "attention_init_scale": 0.1},
+    },
+    # heldout_code_attend_soft without the "move toward the attended object" prior (attention_toward 0):
+    # π_θ's early episodes then do not follow whichever object its starting attention prefers, so a
+    # wrong colour / shape sign is not reinforced by the data it makes (session 24: seed 4 0.04 -> 0.96)
+    "heldout_code_attend_uniform": {
+        "holdout_goals": "blue_circle",
+        "sac": {"theta_object_attention": True, "attention_toward": 0.0, "attention_hide_identity": True,
                 "attention_bias": False, "attention_init_scale": 0.1},
     },
     # the same for image goals through the factorised encoder

@@ -233,7 +233,10 @@ def test_every_experiment_variant_builds_and_attend_variants_leave_attention_as_
     env = make_env("colour_shape")
     for name, overrides in VARIANTS.items():
         gpim = GPIM(with_overrides(preset("colour_shape"), overrides), env)
-        if name.endswith("_attend"):
+        if "_attend" in name:
             assert gpim.theta_sac.trunk_hide == tuple(env.identity_slots), name
             assert not gpim.theta_sac.config.attention_bias and gpim.mu_sac.config.attention_bias, name
             assert gpim.config.holdout_goals == "blue_circle"
+        if name.endswith(("_soft", "_uniform")):  # π_θ's attention starts near uniform; π_μ's as it was
+            assert gpim.theta_sac.config.attention_init_scale == 0.1 and gpim.mu_sac.config.attention_init_scale == 1.0
+            assert gpim.theta_sac.config.attention_toward == (0.0 if name.endswith("_uniform") else 10.0), name
