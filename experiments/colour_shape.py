@@ -89,6 +89,13 @@ VARIANTS = {
                 "attention_bias": False},
         "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
     },
+    # heldout_image_factorised_attend with heldout_code_attend_uniform's attention (near uniform at init, no toward)
+    "heldout_image_factorised_attend_uniform": {
+        "holdout_goals": "blue_circle", "goal_render": "image",
+        "sac": {"theta_object_attention": True, "attention_toward": 0.0, "attention_hide_identity": True,
+                "attention_bias": False, "attention_init_scale": 0.1},
+        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
+    },
 }
 EVAL_SEED = 123
 
