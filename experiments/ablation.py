@@ -38,7 +38,9 @@ VARIANTS = {
     "wo_kl": dict(vae_alpha=1.0, vae_beta=0.0, vae_policy_grad=True),
     "wo_pol": dict(vae_alpha=1.0, vae_beta=1.0, vae_policy_grad=False),
 }
-T_975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776}  # Student t, two-sided 95%
+# Student t quantile, two-sided 95%, keyed by the number of samples n (df = n − 1); beyond the
+# table the normal 1.96
+T_975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
 
 
 def ci95(x) -> float:

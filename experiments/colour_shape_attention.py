@@ -1,7 +1,9 @@
 """Where the object-attention networks of a colour_shape run look (``sac.object_attention`` or
 ``sac.theta_object_attention``).
 
-    python -m experiments.colour_shape_attention RUN_DIR
+    python -m experiments.colour_shape_attention RUN_DIR [--init]
+
+(``--init``: the same tables for the networks as the run's config and seed initialise them.)
 
 1. Per goal combination (rows red circle, red square, blue circle, blue square), the goal features
    π_θ gets (the code, or the encoder's z for image goals), then for π_θ's actor and each critic
@@ -52,8 +54,13 @@ def score_tables(gpim, state) -> dict:
     return out
 
 
-def main(run_dir):
+def main(run_dir, at_init: bool = False):
     gpim, state = load_run(run_dir)
+    if at_init:  # the networks as the run's config and seed initialise them, before any training
+        from gpim_jax.train_step import init_state
+
+        state = init_state(gpim.config, gpim.env)
+        print(f"(at init: seed {gpim.config.seed})")
     env = gpim.env
     np.set_printoptions(precision=2, suppress=True, linewidth=120)
     tables = score_tables(gpim, state)
@@ -94,4 +101,7 @@ def main(run_dir):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    args = sys.argv[1:]
+    if len(args) not in (1, 2) or (len(args) == 2 and args[1] != "--init"):
+        raise SystemExit("usage: python -m experiments.colour_shape_attention RUN_DIR [--init]")
+    main(args[0], at_init=len(args) == 2)

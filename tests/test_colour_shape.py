@@ -240,3 +240,28 @@ def test_every_experiment_variant_builds_and_attend_variants_leave_attention_as_
         if name.endswith(("_soft", "_uniform")):  # π_θ's attention starts near uniform; π_μ's as it was
             assert gpim.theta_sac.config.attention_init_scale == 0.1 and gpim.mu_sac.config.attention_init_scale == 1.0
             assert gpim.theta_sac.config.attention_toward == (0.0 if name.endswith("_uniform") else 10.0), name
+
+
+def test_colour_shape_seeds_table_mean_and_t_interval(tmp_path, capsys):
+    """experiments.colour_shape_seeds: the mean and the Student-t 95% half-width over the runs
+    (t = 2.447 for 7 seeds, not the normal 1.96)."""
+    import json
+
+    from experiments.colour_shape_seeds import main
+
+    held = [0.98, 0.96, 0.98, 0.16, 0.96, 0.96, 0.98]
+    runs = []
+    for seed, h in enumerate(held):
+        d = tmp_path / f"s{seed}"
+        d.mkdir()
+        (d / "config.json").write_text(json.dumps({"seed": seed}))
+        (d / "colour_shape.json").write_text(json.dumps(
+            {"success": {"code/all": {"success": 1.0}, "code/blue_circle": {"success": h}}}))
+        runs.append(str(d))
+    out = main(runs)
+    v = np.array(held)
+    assert out["code/blue_circle"]["n"] == 7
+    np.testing.assert_allclose(out["code/blue_circle"]["mean"], v.mean())
+    np.testing.assert_allclose(out["code/blue_circle"]["ci95"], 2.447 * v.std(ddof=1) / np.sqrt(7))
+    assert out["code/all"] == {"n": 7, "mean": 1.0, "ci95": 0.0}
+    assert "| 3 | 1.00 | 0.16 |" in capsys.readouterr().out
