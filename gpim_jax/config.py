@@ -82,7 +82,8 @@ class SACConfig:
     # held out fall from 0.76 / 0.34 to 0.58 / 0.16, so it stays on by default. Together with
     # attention_hide_identity (``--variant heldout_code_attend``) held-out code seeds 5 / 2 / 1 give
     # 0.96 / 0.96 / 0.18 (were 0.34 / 0.60 / 0.06); over seeds 0-6 0.64 (session 24), and 0.85 with
-    # attention_init_scale 0.1 and attention_toward 0 as well (``--variant heldout_code_attend_uniform``).
+    # attention_init_scale 0.1 and attention_toward 0 as well (``--variant heldout_code_attend_uniform``;
+    # 0.78 over seeds 0-8).
     attention_bias: bool = True
     # The standard deviation of the attention's A at init (A ~ N(0, s²)). With ±1 goal codes and
     # colour / shape mask blocks, the sign of one scalar per factor (A's diagonal minus its
@@ -93,7 +94,7 @@ class SACConfig:
     # attention near uniform, so the data, not the init, choose the sign. Measured (session 24,
     # held-out code seeds 0-5): s = 0.1 alone fixes seed 0 (0.28 -> 0.96) but seeds 1 and 4 still
     # learn a flipped sign while attention_toward makes π_θ follow its early attention; with
-    # toward 0 as well, seeds 0-6 give 0.98 / 0.96 / 0.98 / 0.16 / 0.96 / 0.96 / 0.98.
+    # toward 0 as well, seeds 0-8 give 0.98 / 0.96 / 0.98 / 0.16 / 0.96 / 0.96 / 0.98 / 0.04 / 0.98.
     attention_init_scale: float = 1.0
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
