@@ -40,62 +40,40 @@ from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train import load_run, train
 from gpim_jax.train_step import GPIM
 
+# The pieces the held-out variants share (each variant below is a plain config-overrides dict)
+HELD_OUT = {"holdout_goals": "blue_circle"}
+IMAGE_GOALS = {"goal_render": "image"}
+# E's z as a colour half and a shape half (encoder.factorised, on the foreground-on-black picture)
+FACTORISED_ENCODER = {"encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True}}
+THETA_ATTENTION = {"theta_object_attention": True, "attention_toward": 10.0}  # π_θ's object attention
+# π_θ's attention as its only goal path: its MLP blind to the per-combination slots and no
+# goal-independent term b in the score (sac.attention_bias false). With ±1 codes an object
+# preference can then not be the same for every goal: it flips with the goal's colour and shape
+# halves, so the trained goals set the sign of each factor (session 23)
+ATTEND = {**THETA_ATTENTION, "attention_hide_identity": True, "attention_bias": False}
+# ATTEND with A ~ N(0, 0.1²) at init (sac.attention_init_scale): every goal's attention starts near
+# uniform, so the colour / shape sign is chosen by the data, not the init (session 24: seed 0 0.28 -> 0.96)
+ATTEND_SOFT = {**ATTEND, "attention_init_scale": 0.1}
+# ATTEND_SOFT without the "move toward the attended object" prior: π_θ's early episodes then do
+# not follow whichever object its starting attention prefers, so a wrong sign is not reinforced by
+# the data it makes (session 24: seed 4 0.04 -> 0.96)
+ATTEND_UNIFORM = {**ATTEND_SOFT, "attention_toward": 0.0}
+
 VARIANTS = {
     "main": {},
-    "heldout_code": {"holdout_goals": "blue_circle"},
-    "heldout_image": {"holdout_goals": "blue_circle", "goal_render": "image", "encoder": {"kind": "vae"}},
-    # heldout_image with the explicit structural priors: π_θ's object attention, and an encoder whose
-    # z is a colour half and a shape half (encoder.factorised, on the foreground-on-black picture)
-    "heldout_image_factorised": {
-        "holdout_goals": "blue_circle", "goal_render": "image",
-        "sac": {"theta_object_attention": True, "attention_toward": 10.0},
-        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
-    },
-    # heldout_image_factorised with π_θ's attention networks blind to the per-combination slots
-    # (sac.attention_hide_identity): the goal reaches π_θ's actions only through the attention
-    "heldout_image_factorised_hide": {
-        "holdout_goals": "blue_circle", "goal_render": "image",
-        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True},
-        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
-    },
-    # heldout_code with π_θ's attention as its only goal path: its MLP blind to the per-combination
-    # slots and no goal-independent term b in the score (sac.attention_bias false). With ±1 codes
-    # an object preference can then not be the same for every goal: it flips with the goal's colour
-    # and shape halves, so the trained goals set the sign of each factor (session 23)
-    "heldout_code_attend": {
-        "holdout_goals": "blue_circle",
-        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
-                "attention_bias": False},
-    },
-    # heldout_code_attend with the attention's A starting near 0 (sac.attention_init_scale 0.1): every
-    # goal's attention starts near uniform, so the colour / shape sign is chosen by the data
-    "heldout_code_attend_soft": {
-        "holdout_goals": "blue_circle",
-        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
-                "attention_bias": False, "attention_init_scale": 0.1},
-    },
-    # heldout_code_attend_soft without the "move toward the attended object" prior (attention_toward 0):
-    # π_θ's early episodes then do not follow whichever object its starting attention prefers, so a
-    # wrong colour / shape sign is not reinforced by the data it makes (session 24: seed 4 0.04 -> 0.96)
-    "heldout_code_attend_uniform": {
-        "holdout_goals": "blue_circle",
-        "sac": {"theta_object_attention": True, "attention_toward": 0.0, "attention_hide_identity": True,
-                "attention_bias": False, "attention_init_scale": 0.1},
-    },
-    # the same for image goals through the factorised encoder
-    "heldout_image_factorised_attend": {
-        "holdout_goals": "blue_circle", "goal_render": "image",
-        "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_hide_identity": True,
-                "attention_bias": False},
-        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
-    },
-    # heldout_image_factorised_attend with heldout_code_attend_uniform's attention (near uniform at init, no toward)
-    "heldout_image_factorised_attend_uniform": {
-        "holdout_goals": "blue_circle", "goal_render": "image",
-        "sac": {"theta_object_attention": True, "attention_toward": 0.0, "attention_hide_identity": True,
-                "attention_bias": False, "attention_init_scale": 0.1},
-        "encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True},
-    },
+    "heldout_code": HELD_OUT,
+    "heldout_image": {**HELD_OUT, **IMAGE_GOALS, "encoder": {"kind": "vae"}},
+    # heldout_image with the explicit structural priors: π_θ's object attention and the factorised E
+    "heldout_image_factorised": {**HELD_OUT, **IMAGE_GOALS, "sac": THETA_ATTENTION, **FACTORISED_ENCODER},
+    # ... with π_θ's attention networks blind to the per-combination slots (sac.attention_hide_identity)
+    "heldout_image_factorised_hide": {**HELD_OUT, **IMAGE_GOALS, **FACTORISED_ENCODER,
+                                      "sac": {**THETA_ATTENTION, "attention_hide_identity": True}},
+    "heldout_code_attend": {**HELD_OUT, "sac": ATTEND},
+    "heldout_code_attend_soft": {**HELD_OUT, "sac": ATTEND_SOFT},
+    "heldout_code_attend_uniform": {**HELD_OUT, "sac": ATTEND_UNIFORM},
+    "heldout_image_factorised_attend": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND, **FACTORISED_ENCODER},
+    "heldout_image_factorised_attend_uniform": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_UNIFORM,
+                                                **FACTORISED_ENCODER},
 }
 EVAL_SEED = 123
 

@@ -3,7 +3,8 @@
 
     python -m experiments.colour_shape_attention RUN_DIR [--init]
 
-(``--init``: the same tables for the networks as the run's config and seed initialise them.)
+(``--init``: the same tables for the networks as the run's config and seed initialise them; it
+reads only ``RUN_DIR/config.json``, so it also works on the result folders, which hold no checkpoint.)
 
 1. Per goal combination (rows red circle, red square, blue circle, blue square), the goal features
    π_θ gets (the code, or the encoder's z for image goals), then for π_θ's actor and each critic
@@ -55,12 +56,18 @@ def score_tables(gpim, state) -> dict:
 
 
 def main(run_dir, at_init: bool = False):
-    gpim, state = load_run(run_dir)
-    if at_init:  # the networks as the run's config and seed initialise them, before any training
+    if at_init:  # the networks as the run's config and seed initialise them: config.json alone
+        from pathlib import Path
+
+        from gpim_jax import checkpoint
+        from gpim_jax.train import build
         from gpim_jax.train_step import init_state
 
+        gpim = build(checkpoint.read_config(Path(run_dir)))
         state = init_state(gpim.config, gpim.env)
         print(f"(at init: seed {gpim.config.seed})")
+    else:
+        gpim, state = load_run(run_dir)
     env = gpim.env
     np.set_printoptions(precision=2, suppress=True, linewidth=120)
     tables = score_tables(gpim, state)
