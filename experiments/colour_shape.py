@@ -16,7 +16,8 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
 * ``heldout_code_attend`` / ``heldout_image_factorised_attend``: π_θ's object attention as its
   only goal path: per-combination slots hidden and no goal-independent score term
   (``sac.attention_bias`` false). ``heldout_code_attend_soft``: the same with A ~ N(0, 0.1²) at init
-  (``sac.attention_init_scale``); ``heldout_code_attend_uniform``: that, and no ``attention_toward``.
+  (``sac.attention_init_scale``); ``heldout_code_attend_uniform``: that, and no ``attention_toward``;
+  ``heldout_code_attend_heads``: that, with four attention heads per network (``sac.attention_heads``).
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -58,6 +59,9 @@ ATTEND_SOFT = {**ATTEND, "attention_init_scale": 0.1}
 # not follow whichever object its starting attention prefers, so a wrong sign is not reinforced by
 # the data it makes (session 24: seed 4 0.04 -> 0.96)
 ATTEND_UNIFORM = {**ATTEND_SOFT, "attention_toward": 0.0}
+# ATTEND_UNIFORM with four attention heads per network (sac.attention_heads): a head that keeps a
+# wrong sign no longer decides the network's goal reading alone (session 24's failing seeds 3 / 7)
+ATTEND_HEADS = {**ATTEND_UNIFORM, "attention_heads": 4}
 
 VARIANTS = {
     "main": {},
@@ -71,6 +75,7 @@ VARIANTS = {
     "heldout_code_attend": {**HELD_OUT, "sac": ATTEND},
     "heldout_code_attend_soft": {**HELD_OUT, "sac": ATTEND_SOFT},
     "heldout_code_attend_uniform": {**HELD_OUT, "sac": ATTEND_UNIFORM},
+    "heldout_code_attend_heads": {**HELD_OUT, "sac": ATTEND_HEADS},
     "heldout_image_factorised_attend": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND, **FACTORISED_ENCODER},
     "heldout_image_factorised_attend_uniform": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_UNIFORM,
                                                 **FACTORISED_ENCODER},

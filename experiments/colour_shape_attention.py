@@ -32,7 +32,18 @@ SHORT = tuple(f"{c[0]}{s[0]}".upper() for c in COLOURS for s in SHAPES)  # RC RS
 
 
 def heads(params):
-    return {k: v for k, v in params["params"].items() if k.startswith("ObjectAttention")}
+    """``{name: {"A": [G, F](, "b": [F])}}``: every attention of a network, one entry per head
+    (``ObjectAttention_0/h1`` where ``sac.attention_heads`` > 1)."""
+    out = {}
+    for k, v in params["params"].items():
+        if not k.startswith("ObjectAttention"):
+            continue
+        if v["A"].ndim == 2:
+            out[k] = v
+        else:
+            out.update({f"{k}/h{i}": {n: a[i] for n, a in v.items() if n in ("A", "b")}
+                        for i in range(v["A"].shape[0])})
+    return out
 
 
 def bias_of(head, A):

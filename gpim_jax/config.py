@@ -96,6 +96,13 @@ class SACConfig:
     # learn a flipped sign while attention_toward makes π_θ follow its early attention; with
     # toward 0 as well, seeds 0-8 give 0.98 / 0.96 / 0.98 / 0.16 / 0.96 / 0.96 / 0.98 / 0.04 / 0.98.
     attention_init_scale: float = 1.0
+    # Independent attention heads in each object-attention network (each its own A and b, its
+    # pooled offset one more input of the MLP). The failing held-out code seeds of
+    # attention_init_scale 0.1 (session 24, seeds 3 and 7) are one attention that kept a wrong
+    # colour / shape sign (or stayed uniform) in the actor and both critics alike, its softmax then
+    # saturated; with several heads, each starting with its own signs through the MLP's random
+    # weights, the MLP can read the head whose pooled offset tracks the reward.
+    attention_heads: int = 1
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
     # too; the clip stops a critic that bootstraps from its own overestimates from running away
@@ -123,6 +130,11 @@ class SACConfig:
         _check(self.attention_init_scale > 0, f"sac.attention_init_scale must be > 0, got {self.attention_init_scale}")
         _check(self.attention_init_scale == 1.0 or self.object_attention or self.theta_object_attention,
                "sac.attention_init_scale needs sac.object_attention or sac.theta_object_attention")
+        _check(self.attention_heads >= 1, f"sac.attention_heads must be >= 1, got {self.attention_heads}")
+        _check(self.attention_heads == 1 or self.object_attention or self.theta_object_attention,
+               "sac.attention_heads needs sac.object_attention or sac.theta_object_attention")
+        _check(self.attention_heads == 1 or self.attention_toward == 0,
+               "sac.attention_heads > 1 and sac.attention_toward exclude each other (toward follows one head)")
         _check(not (self.object_attention and self.theta_object_attention),
                "sac.object_attention (both policies) and sac.theta_object_attention (π_θ only) exclude each other")
 

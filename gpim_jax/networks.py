@@ -73,13 +73,16 @@ class AttentionSpec:
     features. ``hide``: (start, stop) of the state before the object block that the MLP leaves out
     too (the env's identity-indexed entries, sac.attention_hide_identity; None: none). ``bias``: the
     goal-independent score term bᵀ f_n (False: b = 0, not a parameter). ``init_scale``: the
-    standard deviation of A at init (sac.attention_init_scale)."""
+    standard deviation of A at init (sac.attention_init_scale). ``heads``: independent attentions
+    (each its own A and b, so its own signs at init), whose pooled offsets all go into the MLP
+    (sac.attention_heads); 1 keeps A's shape ``[G, F]``, more give ``[heads, G, F]``."""
 
     slots: tuple
     mask: Optional[tuple] = None
     hide: Optional[tuple] = None
     bias: bool = True
     init_scale: float = 1.0
+    heads: int = 1
 
 
 class ObjectAttention(nn.Module):
@@ -109,9 +112,14 @@ class ObjectAttention(nn.Module):
         end = start + count * (od + fd)
         objs = state[..., start:end].reshape(state.shape[:-1] + (count, od + fd))
         offsets, feats = objs[..., :od], objs[..., od:]
-        A = self.param("A", nn.initializers.normal(spec.init_scale), (goal.shape[-1], fd))
-        b = self.param("b", nn.initializers.zeros, (fd,)) if spec.bias else jnp.zeros((fd,), A.dtype)
-        pooled, _, _ = attend_objects(goal, offsets, feats, A, b, spec.mask)
+        lead = () if spec.heads == 1 else (spec.heads,)
+        A = self.param("A", nn.initializers.normal(spec.init_scale), lead + (goal.shape[-1], fd))
+        b = self.param("b", nn.initializers.zeros, lead + (fd,)) if spec.bias else jnp.zeros(lead + (fd,), A.dtype)
+        if spec.heads == 1:
+            pooled, _, _ = attend_objects(goal, offsets, feats, A, b, spec.mask)
+        else:  # one pooled offset per head, side by side: [..., heads * D]
+            per_head = jax.vmap(lambda a, c: attend_objects(goal, offsets, feats, a, c, spec.mask)[0], out_axes=-2)
+            pooled = per_head(A, b).reshape(goal.shape[:-1] + (spec.heads * od,))
         parts = [state[..., :start], state[..., end:], pooled]
         if spec.hide is not None:
             lo, hi = spec.hide

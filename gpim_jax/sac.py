@@ -102,7 +102,7 @@ class SAC:
         slots = self.slots
         attention = None if slots is None else AttentionSpec(
             slots, mask=self.goal_mask, hide=self.trunk_hide, bias=self.config.attention_bias,
-            init_scale=self.config.attention_init_scale)
+            init_scale=self.config.attention_init_scale, heads=self.config.attention_heads)
         return {"split": self.split, "attention": attention}
 
     @property

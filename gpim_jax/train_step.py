@@ -181,7 +181,7 @@ class GPIM:
         if cfg.sac.theta_object_attention:  # π_θ alone attends; π_μ keeps its networks
             mu_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, attention_toward=0.0,
                                          attention_hide_identity=False, attention_bias=True,
-                                         attention_init_scale=1.0)
+                                         attention_init_scale=1.0, attention_heads=1)
             theta_cfg = dataclasses.replace(cfg.sac, theta_object_attention=False, goal_linear=False,
                                             object_attention=True)
         object.__setattr__(self, "mu_sac", sac_cls(mu_cfg, self.env.action_size, mu_encoder, obs_size,

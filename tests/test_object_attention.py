@@ -357,3 +357,53 @@ def test_attention_init_scale_sets_the_spread_of_A_for_theta_only(env):
         SACConfig(theta_object_attention=True, attention_init_scale=0.0)
     with pytest.raises(ConfigError, match="attention_init_scale needs"):
         SACConfig(attention_init_scale=0.1)
+
+
+def test_attention_heads_each_pool_their_own_object_into_their_own_mlp_rows(env):
+    """sac.attention_heads H: A is [H, G, F] (H = 1 keeps [G, F]); head h's pooled offset is the
+    attention with A[h] alone, and it enters the MLP in its own rows: a 2-head network whose MLP
+    reads one head only equals the 1-head network with that head's A, whichever head it is."""
+    from gpim_jax.networks import AttentionSpec, ObjectAttention
+
+    start, count, od, fd = env.object_slots
+    obs = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
+    goals = jnp.stack([_code("red", "square"), _code("blue", "circle"), _code("blue", "square")])
+    x = jnp.concatenate([jnp.broadcast_to(obs, (3, obs.shape[-1])), goals], -1)
+    split, mask = obs.shape[-1], env.goal_object_mask("code")
+    one = ObjectAttention((8,), 3, split, AttentionSpec(env.object_slots, mask=mask, init_scale=3.0))
+    two = ObjectAttention((8,), 3, split, AttentionSpec(env.object_slots, mask=mask, init_scale=3.0, heads=2))
+    p1, p2 = one.init(jax.random.PRNGKey(0), x), two.init(jax.random.PRNGKey(1), x)
+    assert p1["params"]["A"].shape == (4, fd) and p2["params"]["A"].shape == (2, 4, fd)
+    assert p2["params"]["b"].shape == (2, fd)
+    k1 = p1["params"]["MLP_0"]["Dense_0"]["kernel"]  # rows: state outside the objects, then pooled
+    n_state = k1.shape[0] - od
+    assert p2["params"]["MLP_0"]["Dense_0"]["kernel"].shape[0] == n_state + 2 * od
+    out1 = one.apply(p1, x)
+    assert not np.allclose(out1[0], out1[1])  # the goal changes the output
+    for h in (0, 1):
+        q = {"params": dict(p2["params"])}
+        q["params"]["A"] = q["params"]["A"].at[h].set(p1["params"]["A"])
+        q["params"]["b"] = q["params"]["b"].at[h].set(p1["params"]["b"])
+        kernel = jnp.zeros((n_state + 2 * od, k1.shape[1]))
+        kernel = kernel.at[:n_state].set(k1[:n_state]).at[n_state + h * od:n_state + (h + 1) * od].set(k1[n_state:])
+        q["params"]["MLP_0"] = {**p1["params"]["MLP_0"], "Dense_0": {**p1["params"]["MLP_0"]["Dense_0"], "kernel": kernel}}
+        np.testing.assert_allclose(two.apply(q, x), out1, rtol=1e-5, atol=1e-5)
+    with pytest.raises(ConfigError, match="attention_heads must be >= 1"):
+        SACConfig(theta_object_attention=True, attention_heads=0)
+    with pytest.raises(ConfigError, match="attention_heads needs"):
+        SACConfig(attention_heads=2)
+    with pytest.raises(ConfigError, match="exclude each other"):
+        SACConfig(theta_object_attention=True, attention_heads=2, attention_toward=10.0)
+
+
+def test_theta_networks_get_the_configured_heads_and_mu_one(env):
+    cfg = with_overrides(preset("colour_shape"), {
+        "num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
+        "sac": {"theta_object_attention": True, "attention_heads": 4}})
+    gpim = GPIM(cfg, env)
+    state = gpim.init(jax.random.PRNGKey(0))
+    for net in ("actor", "critic"):
+        for name, p in state.theta.params[net]["params"].items():
+            if name.startswith("ObjectAttention"):
+                assert p["A"].shape[0] == 4 and p["A"].ndim == 3, (net, name)
+    assert gpim.mu_sac.config.attention_heads == 1
