@@ -115,14 +115,31 @@ def main(argv=None) -> None:
     except ConfigError as e:
         p.error(str(e))
     out = Path(args.out)
-    t0 = time.time()
-    summary = None if args.eval_only else train(cfg, out)
-    wall = time.time() - t0
-    rates = success_rates(out)
-    result = {"variant": args.variant, "config_overrides": overrides,
-              "device": str(jax.devices()[0].device_kind), "train_summary": summary,
-              "wall_s_train_and_eval": round(wall, 1), "success": rates}
-    (out / "colour_shape.json").write_text(json.dumps(result, indent=2))
+    record = out / "colour_shape.json"
+    if args.eval_only:
+        # the run's own config.json decides what is evaluated; --variant / --overrides do not apply
+        if not (out / "config.json").is_file():
+            p.error(f"--eval-only: {out} holds no run (no config.json)")
+        try:
+            earlier = json.loads(record.read_text()) if record.is_file() else {}
+        except ValueError:
+            p.error(f"--eval-only: {record} is not valid JSON; move it aside first")
+        t0 = time.time()
+        rates = success_rates(out)
+        # keep what training recorded (variant, overrides, train_summary); replace the figures
+        result = {**earlier, "device_eval": str(jax.devices()[0].device_kind),
+                  "wall_s_eval": round(time.time() - t0, 1), "success": rates}
+        if not earlier:
+            result["config_overrides"] = "see config.json (evaluated with --eval-only, no training record)"
+    else:
+        t0 = time.time()
+        summary = train(cfg, out)
+        wall = time.time() - t0
+        rates = success_rates(out)
+        result = {"variant": args.variant, "config_overrides": overrides,
+                  "device": str(jax.devices()[0].device_kind), "train_summary": summary,
+                  "wall_s_train_and_eval": round(wall, 1), "success": rates}
+    record.write_text(json.dumps(result, indent=2))
     print(json.dumps(result["success"], indent=2))
 
 

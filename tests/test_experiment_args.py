@@ -55,3 +55,35 @@ def test_fourrooms_rejects_unknown_run_name(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         fourrooms.main(["--out", str(tmp_path / "fr"), "--runs", "all,hold"])
     assert e.value.code == 2 and "unknown --runs ['hold']" in capsys.readouterr().err
+
+
+def test_colour_shape_eval_only_keeps_training_record(tmp_path, monkeypatch, capsys):
+    """--eval-only replaces the figures in colour_shape.json but keeps what training recorded
+    (variant, overrides with the seed, train_summary), and refuses a folder that holds no run."""
+    import json
+
+    from experiments import colour_shape
+
+    with pytest.raises(SystemExit) as e:
+        colour_shape.main(["--out", str(tmp_path / "none"), "--eval-only"])
+    assert e.value.code == 2 and "holds no run" in capsys.readouterr().err
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{}")
+    earlier = {"variant": "heldout_code", "config_overrides": {"seed": 7}, "train_summary": {"steps": 5},
+               "success": {"code/all": {"success": 0.0, "distance": 9.0}}}
+    (run / "colour_shape.json").write_text(json.dumps(earlier))
+    new = {"code/all": {"success": 0.5, "distance": 1.0}}
+    monkeypatch.setattr(colour_shape, "success_rates", lambda out: new)
+    colour_shape.main(["--out", str(run), "--eval-only", "--variant", "main"])
+    got = json.loads((run / "colour_shape.json").read_text())
+    assert got["success"] == new
+    assert got["variant"] == "heldout_code" and got["config_overrides"] == {"seed": 7}
+    assert got["train_summary"] == {"steps": 5}
+
+    (run / "colour_shape.json").write_text("{not json")
+    with pytest.raises(SystemExit) as e:
+        colour_shape.main(["--out", str(run), "--eval-only"])
+    assert e.value.code == 2 and "not valid JSON" in capsys.readouterr().err
+    assert (run / "colour_shape.json").read_text() == "{not json", "a bad record is left as it was"
