@@ -79,6 +79,8 @@ VARIANTS = {
     "heldout_image_factorised_attend": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND, **FACTORISED_ENCODER},
     "heldout_image_factorised_attend_uniform": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_UNIFORM,
                                                 **FACTORISED_ENCODER},
+    "heldout_image_factorised_attend_heads": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_HEADS,
+                                              **FACTORISED_ENCODER},
 }
 EVAL_SEED = 123
 
