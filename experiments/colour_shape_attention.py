@@ -66,6 +66,30 @@ def score_tables(gpim, state) -> dict:
     return out
 
 
+# combo_index = 2·colour + shape, so flipping the colour is index ^ 2 and flipping the shape ^ 1
+PATTERNS = {0: "diagonal", 2: "colour flip", 1: "shape flip", 3: "both flipped"}
+
+
+def pattern(score) -> str:
+    """What a score table [C goals, C object kinds] does to every goal: "diagonal" (each goal's
+    most attended kind is its own), "colour flip" / "shape flip" / "both flipped" (the same
+    factor swapped for every goal), else "other"."""
+    best = np.asarray(score).argmax(-1)
+    flips = {int(c) ^ int(b) for c, b in enumerate(best)}
+    return PATTERNS[flips.pop()] if len(flips) == 1 else "other"
+
+
+def pattern_summary(tables: dict) -> list:
+    """One line per network (``actor``, ``critic/ObjectAttention_0``, ...): the pattern of each of
+    its heads and how many are diagonal."""
+    nets = {}
+    for name, score in tables.items():
+        net, _, head = name.rpartition("/h") if "/h" in name else (name, "", "0")
+        nets.setdefault(net, []).append((f"h{head}", pattern(score)))
+    return [f"theta {net}: {sum(p == 'diagonal' for _, p in hs)} of {len(hs)} heads diagonal ("
+            + ", ".join(f"{h} {p}" for h, p in hs) + ")" for net, hs in nets.items()]
+
+
 def main(run_dir, at_init: bool = False):
     if at_init:  # the networks as the run's config and seed initialise them: config.json alone
         from pathlib import Path
@@ -90,6 +114,7 @@ def main(run_dir, at_init: bool = False):
             w = np.exp(s - s.max())
             print(f"  goal {g}  score {np.array2string(s)}  weights {np.array2string(w / w.sum())}"
                   f"  -> {SHORT[int(s.argmax())]}")
+    print("\n".join(pattern_summary(tables)))
     start, count, od, fd = env.object_slots
     s0 = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(7), 2000))
     combos = s0.pipeline_state["combos"]

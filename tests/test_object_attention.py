@@ -407,3 +407,23 @@ def test_theta_networks_get_the_configured_heads_and_mu_one(env):
             if name.startswith("ObjectAttention"):
                 assert p["A"].shape[0] == 4 and p["A"].ndim == 3, (net, name)
     assert gpim.mu_sac.config.attention_heads == 1
+
+
+def test_attention_pattern_names_each_flip_and_counts_diagonal_heads():
+    """experiments.colour_shape_attention.pattern: a table whose every goal prefers the object with
+    its colour swapped (RC -> BC, ...) is a colour flip, and so on; a mixed table is "other"."""
+    from experiments.colour_shape_attention import pattern, pattern_summary
+
+    def table(best):  # score rows with their maximum at the given kind
+        return np.eye(4)[list(best)] * 5.0
+
+    assert pattern(table([0, 1, 2, 3])) == "diagonal"
+    assert pattern(table([2, 3, 0, 1])) == "colour flip"
+    assert pattern(table([1, 0, 3, 2])) == "shape flip"
+    assert pattern(table([3, 2, 1, 0])) == "both flipped"
+    assert pattern(table([0, 0, 2, 3])) == "other"
+    lines = pattern_summary({"actor/ObjectAttention_0/h0": table([1, 0, 3, 2]),
+                             "actor/ObjectAttention_0/h1": table([0, 1, 2, 3]),
+                             "critic/ObjectAttention_0": table([0, 1, 2, 3])})
+    assert lines == ["theta actor/ObjectAttention_0: 1 of 2 heads diagonal (h0 shape flip, h1 diagonal)",
+                     "theta critic/ObjectAttention_0: 1 of 1 heads diagonal (h0 diagonal)"]
