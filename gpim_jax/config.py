@@ -105,7 +105,7 @@ class SACConfig:
     # 27, colour_shape --variant heldout_code_attend_heads, 4 heads): held-out code seeds 0-8
     # give 0.98 / 0.96 / 0.96 / 0.96 / 0.96 / 1.00 / 0.98 / 1.00 / 1.00 (seeds 3 and 7: 0.16 / 0.04
     # with one head); every trained network keeps at least one diagonal head beside flipped ones.
-    # Cost on this CPU: 0.74x the one-head train call's env steps/s (benchmarks.colour_shape_variant_cost).
+    # Cost on this CPU: 0.84x the one-head train call's env steps/s (benchmarks.colour_shape_variant_cost).
     attention_heads: int = 1
     # Critic targets r + γ·V(s') clipped to [−target_bound, target_bound] (None: not clipped).
     # The rewards are bounded (a log q floor, L2 on a bounded view), so every true soft Q is
