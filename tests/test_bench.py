@@ -21,6 +21,7 @@ from envs import make_env
 from benchmarks.brax_sac_compat import brax_training_compat, device_put_replicated, replicate_tree
 from benchmarks.gpu import (
     Settings, compute_ratios, format_table, gpim_config, measure_raw, parse_args, plan_rows, run_benchmark, sac_plan,
+    split_mode,
 )
 
 
@@ -94,8 +95,9 @@ TINY = dict(
     envs=(2,), brax_env="fast", gpim_env="nav2d", raw_backends=("mjx", "generalized"), raw_steps=5,
     raw_repeats=1, batch_size=8, hidden=8, layers=1, buffer_size=1000, sac_epochs=2, sac_epoch_env_steps=8,
     sac_min_replay=8, sac_eval_envs=1, gpim_calls=2, gpim_max_call_s=60.0, p3_updates=2,
-    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image", "state_overlap", "state_plain"),
+    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image"),
 )
+# (the _overlap / _plain variant rows: their configs and ratios are checked without compiling, below)
 
 
 def test_small_benchmark_in_process(tmp_path):
@@ -109,7 +111,7 @@ def test_small_benchmark_in_process(tmp_path):
     rows = res["rows"]
     n = 2
     expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_image/{n}",
-                f"gpim_state_overlap/{n}", f"gpim_state_plain/{n}", f"gpim_low_utd/{n}"}
+                f"gpim_low_utd/{n}"}
     assert set(rows) == expected
     for key, r in rows.items():
         assert r["ok"], (key, r.get("error"), r.get("traceback_tail"))
@@ -129,15 +131,11 @@ def test_small_benchmark_in_process(tmp_path):
         0, plan["prefill_env_steps"] + plan["training_steps_per_epoch"] * n, plan["num_timesteps"]]
 
     T = 20  # nav2d's episode length
-    assert rows[f"gpim_state_overlap/{n}"]["overlap_rollouts"] and not rows[f"gpim_state/{n}"]["overlap_rollouts"]
-    # nav2d's preset has final goals: no lockstep in any variant (it is checked on trajectory goals
-    # in test_lockstep.py)
-    assert rows[f"gpim_state_plain/{n}"]["variant"] == "_plain"
+    # nav2d's preset has final goals: no lockstep (it is checked on trajectory goals in test_lockstep.py)
     assert not any(rows[k]["lockstep_rollouts"] for k in rows if k.startswith("gpim"))
-    assert rows[f"gpim_state/{n}"]["fuse_updates"] and not rows[f"gpim_state_plain/{n}"]["fuse_updates"]
+    assert rows[f"gpim_state/{n}"]["fuse_updates"] and not rows[f"gpim_state/{n}"]["overlap_rollouts"]
     assert not rows[f"gpim_image/{n}"]["fuse_updates"]  # the conv encoder has parameters
-    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_state_overlap/{n}", f"gpim_state_plain/{n}",
-                f"gpim_low_utd/{n}"):
+    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_low_utd/{n}"):
         g = rows[key]
         assert g["T"] == T and g["calls"] == 2 and g["metrics_finite"]
         assert g["env_steps_counted"] == 2 * n * T * g["calls"] == g["env_steps_expected"]
@@ -154,12 +152,9 @@ def test_small_benchmark_in_process(tmp_path):
     data = json.loads(out.read_text())
     rat = data["ratios"]
     per = rat["per_n"][str(n)]
-    p1 = {v: rows[f"gpim_state{v}/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"]
-          for v in ("", "_overlap", "_plain")}
-    assert per["P1"] == pytest.approx(p1[""])  # the default config is the figure, never a variant
-    assert per["P1_overlap"] == pytest.approx(p1["_overlap"]) and per["P1_plain"] == pytest.approx(p1["_plain"])
+    assert per["P1"] == pytest.approx(rows[f"gpim_state/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
+    assert per["P1_overlap"] is None and per["P1_plain"] is None  # not measured here
     assert per["P2"] == pytest.approx(rows[f"gpim_image/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
-    assert per["P2_overlap"] is None  # image_overlap not measured here
     assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] == (per["P2"] >= 0.5)
     raw = rows[f"raw/{res['settings']['gpim_backend']}/{n}"]
     assert rat["P3"] == pytest.approx(rows[f"gpim_low_utd/{n}"]["env_steps_per_s"] / raw["env_steps_per_s"])
@@ -169,6 +164,28 @@ def test_small_benchmark_in_process(tmp_path):
     assert data["device"]["platform"] == "cpu" and data["settings"]["envs"] == [n] and data["date_utc"]
     table = format_table(data)
     assert "P1 GPIM state / Brax SAC" in table and "| 2 | brax_sac |" in table
+
+
+def test_variant_configs_and_their_ratios_beside_the_default():
+    """The ``_overlap`` / ``_plain`` rows' configs, and that P1 / P2 are the default config's
+    ratio with the variants' reported beside it (rows made up: nothing compiles)."""
+    s = Settings(**TINY)
+    assert gpim_config(s, 2, "state", 20).fuse_updates == "auto"
+    plain = gpim_config(s, 2, "state", 20, "_plain")
+    assert plain.fuse_updates == "off" and plain.lockstep_rollouts == "off" and not plain.overlap_rollouts
+    assert gpim_config(s, 2, "state", 20, "_overlap").overlap_rollouts
+    assert split_mode("state_overlap") == ("state", "_overlap") and split_mode("image") == ("image", "")
+    row = lambda v, ok=True: {"ok": ok, "env_steps_per_s": v, "kind": "gpim", "compile_total_s": v / 100}  # noqa: E731
+    rows = {"brax_sac/2": {"ok": True, "env_steps_per_s": 100.0}, "raw/mjx/2": {"ok": True, "env_steps_per_s": 400.0},
+            "gpim_state/2": row(160.0), "gpim_state_overlap/2": row(300.0), "gpim_state_plain/2": row(80.0),
+            "gpim_image/2": row(40.0), "gpim_image_plain/2": row(90.0, ok=False), "gpim_low_utd/2": row(100.0)}
+    rat = compute_ratios({"rows": rows, "settings": {"gpim_backend": "mjx", "envs": [2], "p3_envs": None}})
+    per = rat["per_n"]["2"]
+    assert per["P1"] == 1.6 and per["P1_pass"] and per["P1_overlap"] == 3.0 and per["P1_plain"] == 0.8
+    assert per["P2"] == 0.4 and per["P2_pass"] is False and per["P2_plain"] is None  # a failed row counts as missing
+    assert rat["P1_pass_all_n"] is True and rat["P2_pass_all_n"] is False
+    assert rat["P3"] == 0.25 and rat["P3_pass"] is False and rat["P3_n"] == 2
+    assert rat["P4"] == 3.0 and rat["P4_pass"] is True and "gpim_image_plain/2" not in rat["P4_rows"]
 
 
 def test_a_failing_part_is_recorded_and_the_rest_runs(tmp_path):

@@ -40,6 +40,18 @@ def _permute_objects(env, obs, perm):
     return obs.at[..., start:end].set(block.reshape(obs.shape[:-1] + (-1,)))
 
 
+def _traced_train_step(gpim, state):
+    """The train step traced, not compiled (a full colour_shape step costs ~25 s of XLA on this CPU;
+    test_an_object_attention_train_step_runs_and_is_finite and the theta_object_attention test
+    run compiled ones): it must accept the state and return one of the same
+    structure, shapes and dtypes. Returns that state's shapes (params only are read from it)."""
+    new, metrics = jax.eval_shape(gpim.train_step, state)
+    sig = lambda t: [(x.shape, x.dtype) for x in jax.tree_util.tree_leaves(t)]  # noqa: E731
+    assert jax.tree_util.tree_structure(new) == jax.tree_util.tree_structure(state) and sig(new) == sig(state)
+    assert all(m.shape == () for m in jax.tree_util.tree_leaves(metrics))
+    return new
+
+
 def test_env_declares_its_object_slots_and_block_mask(env):
     start, count, od, fd = env.object_slots
     assert (start, count, od, fd) == (14, 3, 2, 4) and start + count * (od + fd) == env.observation_size
@@ -210,8 +222,7 @@ def test_attention_toward_starts_every_skill_toward_its_preferred_object(env):
     f = gpim.mu_sac.join(obs, jax.nn.one_hot(jnp.arange(4), 4))
     mean, _ = jax.jit(gpim.mu_sac.actor.apply)(state.mu.params["actor"], f)
     assert np.all(np.asarray(mean[:, 0]) > 1.0)
-    state, m = jax.jit(gpim.train_step)(state)
-    assert all(np.isfinite(float(v)) for v in m.values())
+    state = _traced_train_step(gpim, state)
 
 
 def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_networks(env):
@@ -247,8 +258,7 @@ def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_netw
     assert gpim.theta_sac.trunk_hide == (lo, hi) and gpim.mu_sac.trunk_hide is None
     assert not gpim.mu_sac.config.attention_hide_identity
     state = gpim.init(jax.random.PRNGKey(0))
-    state, m = jax.jit(gpim.train_step)(state)
-    assert all(np.isfinite(float(v)) for v in m.values())
+    state = _traced_train_step(gpim, state)
     # π_θ's state MLP reads agent (2) + pooled offset (2) (+ action for the critic): 12 inputs fewer
     kernel = state.theta.params["actor"]["params"]["ObjectAttention_0"]["MLP_0"]["Dense_0"]["kernel"]
     assert kernel.shape[0] == 2 + 2
@@ -312,8 +322,7 @@ def test_attention_bias_off_makes_the_attended_object_depend_on_the_goal_alone(e
     theta_names = flat(state.theta.params)
     assert any(n.endswith("ObjectAttention_0/A") for n in theta_names)
     assert not any(n.endswith("/b") for n in theta_names), theta_names
-    state, m = jax.jit(gpim.train_step)(state)
-    assert all(np.isfinite(float(v)) for v in m.values())
+    state = _traced_train_step(gpim, state)
     # the module's score is gᵀ(A ⊙ mask)f exactly; with the bias on, the same A plus a b gives the
     # networks' score with bᵀf added (so the flag changes the module, not only its init)
     names, pos = ["red_square", "blue_circle", "red_circle"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]
