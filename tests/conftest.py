@@ -8,22 +8,8 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 # the 2-core machine, `make test`: 182 passed in 510 s with the default pipeline, 325–373 s with this one.
 # GPIM_TEST_FULL_OPT=1 keeps XLA's default pipeline.
 if os.environ.get("GPIM_TEST_FULL_OPT") != "1":
-    _flags = " --xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + _flags).strip()
-
-# JAX's persistent compilation cache, fresh for each pytest run and shared by its xdist workers:
-# many tests compile the same small programs (tiny_config's init, the same env steps), and every
-# test builds a new GPIM, so without it each one compiles again. The controller process loads this
-# file first, makes the directory and exports it to the workers it starts; it removes it at the
-# end (pytest_unconfigure below). GPIM_TEST_JIT_CACHE=off compiles everything afresh.
-if os.environ.get("GPIM_TEST_JIT_CACHE") != "off":
-    import tempfile
-
-    if "GPIM_TEST_JIT_CACHE" not in os.environ:  # (this file is also imported as tests.conftest)
-        os.environ["GPIM_TEST_JIT_CACHE"] = tempfile.mkdtemp(prefix="gpim_jax_test_jit_cache_")
-    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.environ["GPIM_TEST_JIT_CACHE"])
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
-_OWNS_JIT_CACHE = "PYTEST_XDIST_WORKER" not in os.environ  # the controller (or a run without xdist)
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
+                               " --xla_llvm_disable_expensive_passes=true").strip()
 
 import dataclasses  # noqa: E402
 
@@ -80,11 +66,3 @@ def _cli_docstrings_read_before_any_thread():
         warnings.simplefilter("ignore", DeprecationWarning)
         for cls in (TrainArgs, EvaluateArgs):
             tyro.extras.get_parser(cls)
-
-
-def pytest_unconfigure(config):
-    cache = os.environ.get("GPIM_TEST_JIT_CACHE", "off")
-    if _OWNS_JIT_CACHE and cache != "off" and os.path.basename(cache).startswith("gpim_jax_test_jit_cache_"):
-        import shutil
-
-        shutil.rmtree(cache, ignore_errors=True)
