@@ -66,11 +66,12 @@ def test_fuse_applies_only_to_parameter_free_vector_goals():
         tiny_config(fuse_updates="maybe")
 
 
-def test_update_unroll_gives_the_same_train_step(goal_mode="trajectory"):
+def test_update_unroll_gives_the_same_train_step():
     """config.update_unroll only changes how the update loop is laid out (lax.scan unroll): the
     same updates, in the same order, on the same batches and keys. 5 updates with unroll 2 also
     covers a trip count the unroll does not divide. (Trajectory goals only: the update loop is the
     same code for final goals, and each goal mode costs two train-step compiles.)"""
+    goal_mode = "trajectory"
     env = make_env("nav2d")
     outs = []
     for unroll in (1, 2):

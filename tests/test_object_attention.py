@@ -44,7 +44,7 @@ def _traced_train_step(gpim, state):
     """The train step traced, not compiled (a full colour_shape step costs ~25 s of XLA on this CPU;
     test_an_object_attention_train_step_runs_and_is_finite and the theta_object_attention test
     run compiled ones): it must accept the state and return one of the same
-    structure, shapes and dtypes. Returns that state's shapes (params only are read from it)."""
+    structure, shapes and dtypes. Returns that state's shapes."""
     new, metrics = jax.eval_shape(gpim.train_step, state)
     sig = lambda t: [(x.shape, x.dtype) for x in jax.tree_util.tree_leaves(t)]  # noqa: E731
     assert jax.tree_util.tree_structure(new) == jax.tree_util.tree_structure(state) and sig(new) == sig(state)
@@ -222,7 +222,7 @@ def test_attention_toward_starts_every_skill_toward_its_preferred_object(env):
     f = gpim.mu_sac.join(obs, jax.nn.one_hot(jnp.arange(4), 4))
     mean, _ = jax.jit(gpim.mu_sac.actor.apply)(state.mu.params["actor"], f)
     assert np.all(np.asarray(mean[:, 0]) > 1.0)
-    state = _traced_train_step(gpim, state)
+    _traced_train_step(gpim, state)
 
 
 def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_networks(env):
@@ -322,7 +322,7 @@ def test_attention_bias_off_makes_the_attended_object_depend_on_the_goal_alone(e
     theta_names = flat(state.theta.params)
     assert any(n.endswith("ObjectAttention_0/A") for n in theta_names)
     assert not any(n.endswith("/b") for n in theta_names), theta_names
-    state = _traced_train_step(gpim, state)
+    _traced_train_step(gpim, state)
     # the module's score is gᵀ(A ⊙ mask)f exactly; with the bias on, the same A plus a b gives the
     # networks' score with bᵀf added (so the flag changes the module, not only its init)
     names, pos = ["red_square", "blue_circle", "red_circle"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]]

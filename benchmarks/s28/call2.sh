@@ -1,4 +1,4 @@
-# session 28 call 2 (issue 5), the short form of call1.sh for a ~1,000 s device budget (~430 s):
+# session 28 call 2 (issue 5), the short form of call1.sh for a ~1,000 s device budget (~400 s):
 # P1 at N = 128 at HEAD (nested lockstep rollout, state goals), one process; then, in the time
 # left, the device profile of the state-goal train call at N = 1024 with 512 updates.
 s=$(date +%s)
