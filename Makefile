@@ -26,7 +26,7 @@ train: $(VENV_DEP)
 ## the test suite (CPU, jitted, <= 10 min; TEST_WORKERS pytest-xdist processes, 1 = none)
 TEST_WORKERS ?= 2
 test: install
-	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900 --durations=15 $(if $(filter-out 1,$(TEST_WORKERS)),-n $(TEST_WORKERS))
+	JAX_PLATFORMS=cpu $(PY) -m pytest tests -q -p no:cacheprovider --timeout 900 --durations=15 $(if $(filter-out 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadgroup)
 
 ## evaluate RUN_DIR on GOALS (.npy of goal states)
 evaluate: $(VENV_DEP)

@@ -22,7 +22,8 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
 
-Each run directory gets the usual files plus ``colour_shape.json`` with the figures.
+Each run directory gets the usual files plus ``colour_shape.json`` with the figures. ``--resume``
+continues a stopped run from its latest checkpoint (the same ``--variant`` and ``--overrides``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from gpim_jax import checkpoint
 from gpim_jax.config import ConfigError, json_object, merge_overrides, with_overrides, preset
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train import load_run, train
@@ -110,7 +112,11 @@ def main(argv=None) -> None:
     p.add_argument("--out", required=True, help="run directory")
     p.add_argument("--overrides", default="{}", help="JSON overrides of the config")
     p.add_argument("--eval-only", action="store_true", help="only evaluate an existing run")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out from its latest checkpoint (same --variant and --overrides)")
     args = p.parse_args(argv)
+    if args.resume and args.eval_only:
+        p.error("--resume and --eval-only exclude each other")
     try:
         overrides = merge_overrides(VARIANTS[args.variant], json_object(args.overrides, "--overrides"))
         cfg = with_overrides(preset("colour_shape"), overrides)
@@ -118,6 +124,16 @@ def main(argv=None) -> None:
         p.error(str(e))
     out = Path(args.out)
     record = out / "colour_shape.json"
+    if args.resume:  # before any compile: a run to continue, trained with this very config
+        if checkpoint.latest_step(out) is None:
+            p.error(f"--resume: {out} holds no checkpoint to resume from")
+        try:
+            saved = checkpoint.read_config(out)
+        except (checkpoint.CheckpointError, ConfigError) as e:
+            p.error(f"--resume: {e}")
+        if dataclasses.replace(saved, data_shards=cfg.data_shards) != cfg:
+            p.error(f"--resume: {out} was trained with another config than --variant {args.variant} "
+                    f"and these --overrides; pass the ones it was started with")
     if args.eval_only:
         # the run's own config.json decides what is evaluated; --variant / --overrides do not apply
         if not (out / "config.json").is_file():
@@ -135,12 +151,14 @@ def main(argv=None) -> None:
             result["config_overrides"] = "see config.json (evaluated with --eval-only, no training record)"
     else:
         t0 = time.time()
-        summary = train(cfg, out)
+        summary = train(cfg, out, resume=args.resume)
         wall = time.time() - t0
         rates = success_rates(out)
         result = {"variant": args.variant, "config_overrides": overrides,
                   "device": str(jax.devices()[0].device_kind), "train_summary": summary,
                   "wall_s_train_and_eval": round(wall, 1), "success": rates}
+        if args.resume:  # the wall time is the last segment's only
+            result["resumed"] = True
     record.write_text(json.dumps(result, indent=2))
     print(json.dumps(result["success"], indent=2))
 

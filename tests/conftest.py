@@ -8,8 +8,25 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 # the 2-core machine, `make test`: 182 passed in 510 s with the default pipeline, 325–373 s with this one.
 # GPIM_TEST_FULL_OPT=1 keeps XLA's default pipeline.
 if os.environ.get("GPIM_TEST_FULL_OPT") != "1":
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
-                               " --xla_llvm_disable_expensive_passes=true").strip()
+    _flags = " --xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + _flags).strip()
+
+# JAX's persistent compilation cache, fresh for each pytest run and shared by its xdist workers:
+# many tests compile the same small programs (tiny_config's init, the same env steps), and every
+# test builds a new GPIM, so without it each one compiles again. The controller process loads this
+# file first, makes the directory and exports it to the workers it starts; it removes it at the
+# end (pytest_unconfigure below). GPIM_TEST_JIT_CACHE=off compiles everything afresh. Measured on
+# the 2-core machine (session 29): a hit loads tiny_config's train step in 0.7 s against a 5.5 s
+# compile; test_fuse, test_lockstep, test_step_variants and test_train_step in one process took
+# 154 s with the cache and 168 s without.
+if os.environ.get("GPIM_TEST_JIT_CACHE") != "off":
+    import tempfile
+
+    if "GPIM_TEST_JIT_CACHE" not in os.environ:  # (this file is also imported as tests.conftest)
+        os.environ["GPIM_TEST_JIT_CACHE"] = tempfile.mkdtemp(prefix="gpim_jax_test_jit_cache_")
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.environ["GPIM_TEST_JIT_CACHE"])
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
+_OWNS_JIT_CACHE = "PYTEST_XDIST_WORKER" not in os.environ  # the controller (or a run without xdist)
 
 import dataclasses  # noqa: E402
 
@@ -66,3 +83,23 @@ def _cli_docstrings_read_before_any_thread():
         warnings.simplefilter("ignore", DeprecationWarning)
         for cls in (TrainArgs, EvaluateArgs):
             tyro.extras.get_parser(cls)
+
+
+# Modules whose fixtures are costly to build (a subprocess on 4 devices, a whole tiny training run,
+# brax / MJX envs): `make test` runs xdist with --dist loadgroup, and each of these goes to one
+# worker, so its module- and session-scoped fixtures are built once, not once per worker.
+ONE_WORKER_MODULES = ("test_parallel.py", "test_checkpoint_cli.py", "test_fetch.py", "test_mujoco.py", "test_push.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in ONE_WORKER_MODULES:
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))
+
+
+def pytest_unconfigure(config):
+    cache = os.environ.get("GPIM_TEST_JIT_CACHE", "off")
+    if _OWNS_JIT_CACHE and cache != "off" and os.path.basename(cache).startswith("gpim_jax_test_jit_cache_"):
+        import shutil
+
+        shutil.rmtree(cache, ignore_errors=True)

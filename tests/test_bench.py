@@ -95,9 +95,10 @@ TINY = dict(
     envs=(2,), brax_env="fast", gpim_env="nav2d", raw_backends=("mjx", "generalized"), raw_steps=5,
     raw_repeats=1, batch_size=8, hidden=8, layers=1, buffer_size=1000, sac_epochs=2, sac_epoch_env_steps=8,
     sac_min_replay=8, sac_eval_envs=1, gpim_calls=2, gpim_max_call_s=60.0, p3_updates=2,
-    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state", "image"),
+    time_budget_s=600.0, fast_compile=True, small=True, goal_modes=("state",),
 )
-# (the _overlap / _plain variant rows: their configs and ratios are checked without compiling, below)
+# (the image row and the _overlap / _plain variant rows run the same measure_gpim on another config:
+# their configs and ratios are checked without compiling, below)
 
 
 def test_small_benchmark_in_process(tmp_path):
@@ -110,8 +111,7 @@ def test_small_benchmark_in_process(tmp_path):
     assert not jax.config.values.get("jax_disable_most_optimizations")  # restored after the run
     rows = res["rows"]
     n = 2
-    expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_image/{n}",
-                f"gpim_low_utd/{n}"}
+    expected = {f"raw/mjx/{n}", f"raw/generalized/{n}", f"brax_sac/{n}", f"gpim_state/{n}", f"gpim_low_utd/{n}"}
     assert set(rows) == expected
     for key, r in rows.items():
         assert r["ok"], (key, r.get("error"), r.get("traceback_tail"))
@@ -134,8 +134,7 @@ def test_small_benchmark_in_process(tmp_path):
     # nav2d's preset has final goals: no lockstep (it is checked on trajectory goals in test_lockstep.py)
     assert not any(rows[k]["lockstep_rollouts"] for k in rows if k.startswith("gpim"))
     assert rows[f"gpim_state/{n}"]["fuse_updates"] and not rows[f"gpim_state/{n}"]["overlap_rollouts"]
-    assert not rows[f"gpim_image/{n}"]["fuse_updates"]  # the conv encoder has parameters
-    for key in (f"gpim_state/{n}", f"gpim_image/{n}", f"gpim_low_utd/{n}"):
+    for key in (f"gpim_state/{n}", f"gpim_low_utd/{n}"):
         g = rows[key]
         assert g["T"] == T and g["calls"] == 2 and g["metrics_finite"]
         assert g["env_steps_counted"] == 2 * n * T * g["calls"] == g["env_steps_expected"]
@@ -143,9 +142,8 @@ def test_small_benchmark_in_process(tmp_path):
         assert g["env_steps_per_s"] == pytest.approx(2 * n * T / g["call_s"][1])
         assert g["compiled_memory"] is None or g["compiled_memory"]["total_bytes"] > 0
     # each GPIM policy at brax SAC's UTD, by construction
-    assert rows[f"gpim_state/{n}"]["utd"] == rows[f"gpim_image/{n}"]["utd"] == sac["utd"] == s.utd
+    assert rows[f"gpim_state/{n}"]["utd"] == sac["utd"] == s.utd
     assert rows[f"gpim_state/{n}"]["updates_per_step"] == s.utd * n * T
-    assert rows[f"gpim_image/{n}"]["goal_shape"] == list(make_env("nav2d").goal_spec("image").shape)
     assert rows[f"gpim_state/{n}"]["goal_shape"] == list(make_env("nav2d").goal_spec("state").shape)
     assert rows[f"gpim_low_utd/{n}"]["updates_per_step"] == 2
 
@@ -153,9 +151,8 @@ def test_small_benchmark_in_process(tmp_path):
     rat = data["ratios"]
     per = rat["per_n"][str(n)]
     assert per["P1"] == pytest.approx(rows[f"gpim_state/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
-    assert per["P1_overlap"] is None and per["P1_plain"] is None  # not measured here
-    assert per["P2"] == pytest.approx(rows[f"gpim_image/{n}"]["env_steps_per_s"] / sac["env_steps_per_s"])
-    assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] == (per["P2"] >= 0.5)
+    assert per["P1_overlap"] is None and per["P1_plain"] is None and per["P2"] is None  # not measured here
+    assert per["P1_pass"] == (per["P1"] >= 1.5) and per["P2_pass"] is None and rat["P2_pass_all_n"] is None
     raw = rows[f"raw/{res['settings']['gpim_backend']}/{n}"]
     assert rat["P3"] == pytest.approx(rows[f"gpim_low_utd/{n}"]["env_steps_per_s"] / raw["env_steps_per_s"])
     assert rat["P3_pass"] == (rat["P3"] >= 0.5) and rat["P3_utd"] == 2 / (n * T)
@@ -174,6 +171,10 @@ def test_variant_configs_and_their_ratios_beside_the_default():
     plain = gpim_config(s, 2, "state", 20, "_plain")
     assert plain.fuse_updates == "off" and plain.lockstep_rollouts == "off" and not plain.overlap_rollouts
     assert gpim_config(s, 2, "state", 20, "_overlap").overlap_rollouts
+    from gpim_jax.train_step import GPIM
+
+    image = GPIM(gpim_config(s, 2, "image", 20), make_env("nav2d"))  # P2's row: nothing compiles
+    assert not image.fuse and tuple(image.goal_spec.shape) == tuple(make_env("nav2d").goal_spec("image").shape)
     assert split_mode("state_overlap") == ("state", "_overlap") and split_mode("image") == ("image", "")
     row = lambda v, ok=True: {"ok": ok, "env_steps_per_s": v, "kind": "gpim", "compile_total_s": v / 100}  # noqa: E731
     rows = {"brax_sac/2": {"ok": True, "env_steps_per_s": 100.0}, "raw/mjx/2": {"ok": True, "env_steps_per_s": 400.0},

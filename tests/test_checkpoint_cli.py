@@ -20,20 +20,20 @@ def _leaves_equal(a, b):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-def test_checkpoint_round_trip_restores_identical_state(tmp_path):
-    cfg = tiny_config(goal_render="image")
-    gpim = build(cfg)
-    call = make_train_call(cfg, gpim.env)
-    state, _ = call(init_state(cfg, gpim.env))  # optimizer states, targets, buffers all non-trivial
+def test_checkpoint_round_trip_restores_identical_state(trained_run, tmp_path):
+    run_dir, cfg, _ = trained_run
+    gpim, state = load_run(run_dir)  # a finished run: optimizer states, targets, buffers all non-trivial
     host = jax.device_get(state)
     checkpoint.save(tmp_path, state, int(state.train_steps))
     restored = checkpoint.restore(tmp_path, abstract_state(gpim))
     _leaves_equal(host, restored)
-    assert int(restored.mu.actor_opt_state[0].count) == 2 * cfg.updates_per_step
+    assert int(restored.mu.actor_opt_state[0].count) == int(state.train_steps) * cfg.updates_per_step > 0
     # continuing from the restored state is the same computation as continuing from the original
+    call = make_train_call(cfg, gpim.env)
     a, ma = call(state)
     b, mb = call(restored)
     _leaves_equal(jax.device_get(a), jax.device_get(b))
+    _leaves_equal(ma, mb)
 
 
 def test_checkpoint_mismatch_is_one_line_error(tmp_path):

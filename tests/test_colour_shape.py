@@ -195,10 +195,10 @@ def test_goalless_after_switches_the_goalless_score_on_by_env_steps():
         "after": {"goalless_log_q": -5.0, "goalless_after": per_step},
     }.items()}
     out = {}
+    s0 = init_state(cfgs["plain"], env)  # the same initial state for both (the score adds no parameters)
     for name, cfg in cfgs.items():
         step = jax.jit(make_train_step(cfg, env))
-        s = init_state(cfg, env)
-        s, m1 = step(s)
+        s, m1 = step(s0)
         s, m2 = step(s)
         out[name] = (m1, m2)
     f = lambda m: np.asarray(m["mu/rollout_reward"])  # noqa: E731

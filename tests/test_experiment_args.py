@@ -87,3 +87,30 @@ def test_colour_shape_eval_only_keeps_training_record(tmp_path, monkeypatch, cap
         colour_shape.main(["--out", str(run), "--eval-only"])
     assert e.value.code == 2 and "not valid JSON" in capsys.readouterr().err
     assert (run / "colour_shape.json").read_text() == "{not json", "a bad record is left as it was"
+
+
+def test_colour_shape_resume_refuses_a_run_it_cannot_continue(tmp_path, capsys):
+    """``experiments.colour_shape --resume`` stops with one line, before training, where there is no
+    checkpoint or where the run was started with another variant / overrides; the run is untouched."""
+    from experiments.colour_shape import VARIANTS, main
+    from gpim_jax import checkpoint
+    from gpim_jax.config import merge_overrides, preset, with_overrides
+
+    def err_of(argv):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2
+        return capsys.readouterr().err.strip().splitlines()[-1]
+
+    out = tmp_path / "run"
+    assert "holds no checkpoint to resume from" in err_of(["--out", str(out), "--resume"])
+    assert not out.exists()
+    started = with_overrides(preset("colour_shape"), merge_overrides(VARIANTS["heldout_code"], {"seed": 3}))
+    checkpoint.write_config(out, started)
+    (out / "checkpoints" / "100").mkdir(parents=True)  # latest_step reads the step folders
+    before = sorted(p.name for p in out.rglob("*"))
+    for argv in (["--variant", "heldout_code"], ["--variant", "main", "--overrides", '{"seed": 3}'],
+                 ["--variant", "heldout_code", "--overrides", '{"seed": 4}']):
+        assert "was trained with another config" in err_of(["--out", str(out), "--resume"] + argv)
+    assert "exclude each other" in err_of(["--out", str(out), "--resume", "--eval-only"])
+    assert sorted(p.name for p in out.rglob("*")) == before and checkpoint.read_config(out) == started

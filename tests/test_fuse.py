@@ -69,9 +69,10 @@ def test_fuse_applies_only_to_parameter_free_vector_goals():
 def test_update_unroll_gives_the_same_train_step():
     """config.update_unroll only changes how the update loop is laid out (lax.scan unroll): the
     same updates, in the same order, on the same batches and keys. 5 updates with unroll 2 also
-    covers a trip count the unroll does not divide. (Trajectory goals only: the update loop is the
-    same code for final goals, and each goal mode costs two train-step compiles.)"""
-    goal_mode = "trajectory"
+    covers a trip count the unroll does not divide. (Final state goals only, the cheapest train step
+    to compile: the update loop is the same code for every goal mode and render, and each costs two
+    train-step compiles.)"""
+    goal_mode = "final"
     env = make_env("nav2d")
     outs = []
     for unroll in (1, 2):

@@ -110,37 +110,39 @@ def test_halfcheetah_jit_vmap_dtypes_no_retrace_and_torso_view(cheetah):
 
 def test_mjx_template_reset_matches_brax_reset_and_its_next_state():
     """The mjx backend's reset skips mjx.forward (a host-made template holds s_0's derived fields):
-    same q, q̇, obs, view and pytree as brax's reset, and the same state one step later."""
+    the same pytree as brax's reset, q and q̇ from brax's own reset code, obs and view from them,
+    and one step later the state MuJoCo's C engine reaches from the same q, q̇. (brax's exact reset
+    is traced, not compiled: its mjx.forward costs a compile as long as the step's.)"""
     import mujoco
 
     fast, exact = make_env("halfcheetah", backend="mjx"), make_env("halfcheetah", backend="mjx", template_reset=False)
     assert fast.template_reset and not exact.template_reset
     assert not make_env("halfcheetah", backend="generalized").template_reset
     keys = jax.random.split(jax.random.PRNGKey(3), 3)
-    s0, e0 = jit(jax.vmap(fast.reset))(keys), jit(jax.vmap(exact.reset))(keys)
+    s0, e0 = jit(jax.vmap(fast.reset))(keys), jax.eval_shape(jax.vmap(exact.reset), keys)
     assert jax.tree_util.tree_structure(s0) == jax.tree_util.tree_structure(e0)
-    sig = lambda t: [(x.shape, x.dtype, x.weak_type) for x in jax.tree_util.tree_leaves(t)]
+    sig = lambda t: [(x.shape, x.dtype, x.weak_type) for x in jax.tree_util.tree_leaves(t)]  # noqa: E731
     assert sig(s0) == sig(e0)  # (mjx states hold numpy static fields: compare the leaves)
-    for a, b in ((s0.obs, e0.obs), (s0.pipeline_state.q, e0.pipeline_state.q), (s0.pipeline_state.qd, e0.pipeline_state.qd)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    np.testing.assert_allclose(np.asarray(jax.vmap(fast.goal_view)(s0)), np.asarray(jax.vmap(exact.goal_view)(e0)),
-                               atol=1e-6)
-    # s_0's derived fields are the template's (init_q's torso), not the noisy q's
-    assert np.abs(np.asarray(s0.pipeline_state.x.pos - e0.pipeline_state.x.pos)).max() > 1e-4
-    action = jnp.tile(jnp.linspace(-1.0, 1.0, fast.action_size)[None], (3, 1))
-    step = jit(jax.vmap(fast.step))  # the same program for both: one compile
-    s1, e1 = step(s0, action), step(e0, action)
-    assert step._cache_size() == 1
-    np.testing.assert_allclose(np.asarray(s1.obs), np.asarray(e1.obs), atol=1e-5)
-    np.testing.assert_allclose(np.asarray(s1.pipeline_state.x.pos), np.asarray(e1.pipeline_state.x.pos), atol=1e-5)
-    # and MuJoCo's C engine from the same s_0 agrees
     m = fast._env.sys.mj_model
+    q, qd = np.asarray(s0.pipeline_state.q), np.asarray(s0.pipeline_state.qd)
+    init_q = np.asarray(fast._env.sys.init_q)
+    assert 0 < np.abs(q - init_q).max() <= 0.1 + 1e-6 and np.all(q[0] != q[1])  # brax's noise, one per key
+    np.testing.assert_array_equal(np.asarray(s0.obs), np.concatenate([q, qd], -1))  # x position included
+    np.testing.assert_allclose(np.asarray(jax.vmap(fast.goal_view)(s0)), np.stack([q[:, 0], 0.7 + q[:, 1]], -1),
+                               atol=1e-6)
+    action = jnp.tile(jnp.linspace(-1.0, 1.0, fast.action_size)[None], (3, 1))
+    s1 = jit(jax.vmap(fast.step))(s0, action)
     for i in range(3):
         d = mujoco.MjData(m)
-        d.qpos[:], d.qvel[:], d.ctrl[:] = (np.asarray(x[i]) for x in (s0.pipeline_state.q, s0.pipeline_state.qd, action))
+        d.qpos[:], d.qvel[:] = q[i], qd[i]
+        mujoco.mj_forward(m, d)  # brax's exact s_0: derived fields at the noisy q
+        # s_0's derived fields are the template's (init_q's torso), not the noisy q's
+        assert np.abs(np.asarray(s0.pipeline_state.x.pos[i]) - d.xpos[1:]).max() > 1e-4
+        d.ctrl[:] = np.asarray(action[i])
         for _ in range(fast._env._n_frames):
             mujoco.mj_step(m, d)
         np.testing.assert_allclose(np.asarray(s1.obs[i]), np.concatenate([d.qpos, d.qvel]), atol=1e-4)
+        np.testing.assert_allclose(np.asarray(s1.pipeline_state.x.pos[i]), d.xpos[1:], atol=1e-4)
 
 
 def test_swimmer_steps_with_the_fluid_shim_and_tip_view(swimmer, monkeypatch):
