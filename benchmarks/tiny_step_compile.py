@@ -3,9 +3,11 @@ compile, with the test suite's XLA flags (tests/conftest.py) plus ``--xla-flags`
 the parameters stay finite after two steps.
 
 ``python -m benchmarks.tiny_step_compile [--goal-render state] [--goal-mode trajectory]
-[--unroll 2] [--xla-flags=--xla_cpu_use_fusion_emitters=false]``
+[--unroll 2] [--xla-flags=--xla_cpu_use_fusion_emitters=false] [--cache-dir DIR]``
 
-One process per setting: XLA reads its flags when JAX starts.
+One process per setting: XLA reads its flags when JAX starts. ``--cache-dir`` turns JAX's
+persistent compilation cache on there (as the test suite does): the first run with a new DIR
+compiles and writes, a second run with the same DIR loads both programs from it.
 """
 
 from __future__ import annotations
@@ -24,7 +26,12 @@ def main(argv=None):
     p.add_argument("--unroll", type=int, default=1)
     p.add_argument("--updates", type=int, default=5)
     p.add_argument("--xla-flags", default="", help="added to the test suite's XLA flags")
+    p.add_argument("--cache-dir", default=None, help="JAX persistent compilation cache directory (default: none)")
     a = p.parse_args(argv)
+    os.environ["GPIM_TEST_JIT_CACHE"] = "off"  # conftest's own per-run cache stays off
+    if a.cache_dir:
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = a.cache_dir
+        os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.3"  # the suite's threshold
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
     import conftest  # noqa: F401  (sets JAX_PLATFORMS=cpu and the suite's XLA flags)
 
@@ -39,7 +46,7 @@ def main(argv=None):
     cfg = conftest.tiny_config(goal_render=a.goal_render, goal_mode=a.goal_mode, updates_per_step=a.updates,
                                update_unroll=a.unroll)
     out = {"xla_flags": os.environ["XLA_FLAGS"], "goal_render": a.goal_render, "goal_mode": a.goal_mode,
-           "unroll": a.unroll}
+           "unroll": a.unroll, "cache_dir": a.cache_dir}
     key = jax.random.PRNGKey(0)
     t = time.perf_counter()
     lowered = jax.jit(GPIM(cfg, env).init).lower(key)

@@ -16,9 +16,10 @@ if os.environ.get("GPIM_TEST_FULL_OPT") != "1":
 # test builds a new GPIM, so without it each one compiles again. The controller process loads this
 # file first, makes the directory and exports it to the workers it starts; it removes it at the
 # end (pytest_unconfigure below). GPIM_TEST_JIT_CACHE=off compiles everything afresh. Measured on
-# the 2-core machine (session 29): a hit loads tiny_config's train step in 0.7 s against a 5.5 s
-# compile; test_fuse, test_lockstep, test_step_variants and test_train_step in one process took
-# 154 s with the cache and 168 s without.
+# the 2-core machine (session 29): a hit loads tiny_config's train step in 0.6 s against a 6.0 s
+# compile (`python -m benchmarks.tiny_step_compile --cache-dir DIR`, twice with one DIR, and once
+# without); test_fuse, test_lockstep, test_step_variants and test_train_step in one process took
+# 154 s with the cache and 168 s with GPIM_TEST_JIT_CACHE=off.
 if os.environ.get("GPIM_TEST_JIT_CACHE") != "off":
     import tempfile
 

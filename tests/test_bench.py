@@ -207,3 +207,16 @@ def test_a_failing_part_is_recorded_and_the_rest_runs(tmp_path):
     assert set(skipped["rows"]) == {k for k, _ in plan_rows(Settings(**TINY), "generalized")}
     assert all(r.get("skipped") for r in skipped["rows"].values())
     assert compute_ratios(skipped)["P4"] is None and "skipped" in format_table(skipped)
+
+
+def test_suite_compile_log_summary_known_values():
+    from benchmarks.suite_compile_log import summarize
+
+    rows = [{"test": "a", "s": 2.0, "name": "jit_init", "hash": "h1"},
+            {"test": "b", "s": 1.5, "name": "jit_init", "hash": "h1"},  # the same program again
+            {"test": "b", "s": 0.1, "name": "jit_add", "hash": "h2"},
+            {"test": "b", "s": 0.3, "name": "jit_mul", "hash": "h3"}]
+    out = summarize(rows)
+    assert (out["compiles"], out["large"], out["small"], out["repeated"]) == (4, 2, 2, 1)
+    assert (out["compile_s"], out["large_s"], out["small_s"], out["repeated_s"]) == (3.9, 3.5, 0.4, 1.5)
+    assert out["small_ms_each"] == 200.0 and out["by_name"]["jit_init"] == 3.5 and out["by_test"]["b"] == 1.9
