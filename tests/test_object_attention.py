@@ -1,6 +1,8 @@
 """sac.object_attention: the goal enters the actor and critics only through an attention over the
 env's object slots (networks.ObjectAttention)."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -21,23 +23,31 @@ def env():
     return make_env("colour_shape")
 
 
+@functools.lru_cache(maxsize=None)
+def _layout_obs(env):  # jitted (one compile per env, not one per eager op and call)
+    return jax.jit(lambda agent, combos, pos: env.state_from_layout(agent, combos, pos).obs)
+
+
 def _obs(env, names, pos, agent=(5.0, 5.0)):
-    combos = jnp.array([combo_index(*n.split("_")) for n in names], jnp.int32)
-    return env.state_from_layout(jnp.asarray(agent, jnp.float32), combos, jnp.asarray(pos, jnp.float32)).obs
+    """The observation (a host array) of the given layout."""
+    combos = np.array([combo_index(*n.split("_")) for n in names], np.int32)
+    return np.asarray(_layout_obs(env)(np.asarray(agent, np.float32), combos, np.asarray(pos, np.float32)))
 
 
 def _code(colour, shape):  # the goal features π_θ gets: one-hot colour ++ shape, rescaled to [-1, 1]
     g = np.zeros(4, np.float32)
     g[["red", "blue"].index(colour)] = 1.0
     g[2 + ["circle", "square"].index(shape)] = 1.0
-    return jnp.asarray(2.0 * g - 1.0)
+    return 2.0 * g - 1.0
 
 
 def _permute_objects(env, obs, perm):
     start, count, od, fd = env.object_slots
     end = start + count * (od + fd)
+    obs = np.array(obs)  # host math
     block = obs[..., start:end].reshape(obs.shape[:-1] + (count, od + fd))[..., perm, :]
-    return obs.at[..., start:end].set(block.reshape(obs.shape[:-1] + (-1,)))
+    obs[..., start:end] = block.reshape(obs.shape[:-1] + (-1,))
+    return obs
 
 
 def _traced_train_step(gpim, state):
@@ -71,8 +81,8 @@ def test_actor_and_critic_do_not_depend_on_the_order_of_the_objects(env):
               object_slots=env.object_slots, goal_mask=env.goal_object_mask("code"))
     obs = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])[None]
     goal = _code("blue", "circle")[None]
-    params = sac.init(jax.random.PRNGKey(0), Obs(obs, goal)).params
-    action = jnp.full((1, 2), 0.3)
+    params = jax.jit(sac.init)(jax.random.PRNGKey(0), Obs(obs, goal)).params
+    action = np.full((1, 2), 0.3, np.float32)
 
     @jax.jit
     def out(o):
@@ -81,11 +91,11 @@ def test_actor_and_critic_do_not_depend_on_the_order_of_the_objects(env):
 
     base = out(obs)
     for perm in ([1, 2, 0], [2, 1, 0]):
-        for a, b in zip(base, out(_permute_objects(env, obs, jnp.array(perm)))):
+        for a, b in zip(base, out(_permute_objects(env, obs, np.array(perm)))):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)
     # ... while moving an object does change them: the objects are read, only not their order
     moved = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [2.0, 8.0], [5.0, 6.0]])[None]
-    assert np.abs(np.asarray(out(moved)[0] - base[0])).max() > 1e-4
+    assert np.abs(np.asarray(out(moved)[0]) - np.asarray(base[0])).max() > 1e-4
 
 
 def test_the_held_out_code_attends_the_object_matching_colour_and_shape(env):
@@ -97,28 +107,33 @@ def test_the_held_out_code_attends_the_object_matching_colour_and_shape(env):
     goal = _code("blue", "circle")
     gaps = []
     for scale in (1.0, 5.0, 30.0):  # a colour match term and a shape match term, growing
-        pooled, w, _ = jax.jit(attend_objects)(goal, offsets, feats, scale * jnp.eye(4), jnp.zeros(4), mask)
-        assert int(jnp.argmax(w)) == 1
-        gaps.append(float(jnp.abs(pooled - offsets[1]).max()))
+        pooled, w, _ = jax.jit(attend_objects)(goal, offsets, feats, scale * np.eye(4, dtype=np.float32),
+                                               np.zeros(4, np.float32), mask)
+        assert int(np.argmax(np.asarray(w))) == 1
+        gaps.append(float(np.abs(np.asarray(pooled) - offsets[1]).max()))
     assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 1e-6  # pooled -> the blue circle's offset
 
 
 def test_masked_entries_of_A_get_no_gradient(env):
-    mask = jnp.asarray(env.goal_object_mask("code"))
-    key = jax.random.PRNGKey(3)
-    k1, k2, k3, k4 = jax.random.split(key, 4)
-    goal = jax.random.normal(k1, (8, 4))
-    offsets, feats = jax.random.normal(k2, (8, 3, 2)), jax.random.uniform(k3, (8, 3, 4))
-    A = jax.random.normal(k4, (4, 4))
+    mask = np.asarray(env.goal_object_mask("code"), np.float32)
 
-    def total(A, mask):
-        pooled, _, score = attend_objects(goal, offsets, feats, A, jnp.zeros(4), mask)
-        return score.sum() + pooled.sum()
+    @jax.jit
+    def grads(key, mask):  # d total / dA with the mask and without one
+        k1, k2, k3, k4 = jax.random.split(key, 4)
+        goal = jax.random.normal(k1, (8, 4))
+        offsets, feats = jax.random.normal(k2, (8, 3, 2)), jax.random.uniform(k3, (8, 3, 4))
+        A = jax.random.normal(k4, (4, 4))
 
-    grad = np.asarray(jax.jit(jax.grad(total))(A, mask))
-    np.testing.assert_array_equal(grad[np.asarray(mask) == 0], 0.0)
-    assert np.all(np.abs(grad[np.asarray(mask) == 1]) > 0)
-    assert np.all(np.abs(np.asarray(jax.grad(total)(A, None))) > 0)  # no mask: every entry learns
+        def total(A, mask):
+            pooled, _, score = attend_objects(goal, offsets, feats, A, jnp.zeros(4), mask)
+            return score.sum() + pooled.sum()
+
+        return jax.grad(total)(A, mask), jax.grad(total)(A, None)
+
+    grad, grad_unmasked = map(np.asarray, grads(jax.random.PRNGKey(3), mask))
+    np.testing.assert_array_equal(grad[mask == 0], 0.0)
+    assert np.all(np.abs(grad[mask == 1]) > 0)
+    assert np.all(np.abs(grad_unmasked) > 0)  # no mask: every entry learns
 
 
 def test_config_errors(env):
@@ -190,9 +205,15 @@ def test_theta_object_attention_gives_pi_theta_alone_the_attention(env):
 def test_discrete_sac_with_object_attention_is_order_invariant_and_finite():
     slots = (2, 3, 2, 4)  # agent (2), then 3 objects of offset (2) + features (4)
     sac = DiscreteSAC(SACConfig(hidden=16, object_attention=True), 5, state_size=20, object_slots=slots)
-    state = jax.random.normal(jax.random.PRNGKey(1), (6, 20))
-    goal = jax.nn.one_hot(jnp.arange(6) % 4, 4)
-    params = sac.init(jax.random.PRNGKey(0), Obs(state[:1], goal[:1])).params
+
+    @jax.jit
+    def setup(k_state, k_init):
+        state = jax.random.normal(k_state, (6, 20))
+        goal = jax.nn.one_hot(jnp.arange(6) % 4, 4)
+        return state, goal, sac.init(k_init, Obs(state[:1], goal[:1])).params
+
+    state, goal, params = setup(jax.random.PRNGKey(1), jax.random.PRNGKey(0))
+    state = np.asarray(state)
 
     @jax.jit
     def out(s):
@@ -200,7 +221,9 @@ def test_discrete_sac_with_object_attention_is_order_invariant_and_finite():
         return sac.actor.apply(params["actor"], f), sac.critic.apply(params["critic"], f)
 
     perm = state[:, 2:].reshape(6, 3, 6)[:, [2, 0, 1]].reshape(6, 18)
-    for a, b in zip(out(state), out(state.at[:, 2:].set(perm))):
+    permuted = state.copy()
+    permuted[:, 2:] = perm
+    for a, b in zip(out(state), out(permuted)):
         assert np.all(np.isfinite(np.asarray(a)))
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)
     assert out(state)[1].shape == (2, 6, 5)
@@ -218,9 +241,9 @@ def test_attention_toward_starts_every_skill_toward_its_preferred_object(env):
     assert float(actor["toward"]) == 10.0
     # the mean is the MLP's plus 10 × the pooled offset: with one object far in +x, skills move +x
     obs = _obs(env, ["red_circle", "blue_circle", "blue_square"], [[9.5, 5.0], [9.5, 1.5], [9.5, 8.5]])[None]
-    obs = jnp.repeat(obs, 4, 0)
-    f = gpim.mu_sac.join(obs, jax.nn.one_hot(jnp.arange(4), 4))
-    mean, _ = jax.jit(gpim.mu_sac.actor.apply)(state.mu.params["actor"], f)
+    obs = np.repeat(obs, 4, 0)
+    mean, _ = jax.jit(lambda p, o: gpim.mu_sac.actor.apply(p, gpim.mu_sac.join(o, jax.nn.one_hot(jnp.arange(4), 4))))(
+        state.mu.params["actor"], obs)
     assert np.all(np.asarray(mean[:, 0]) > 1.0)
     _traced_train_step(gpim, state)
 
@@ -235,21 +258,28 @@ def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_netw
     obs = _obs(env, names, pos)[None]
     # the identity slots are where the per-combination offsets are: blue circle (combo 2) at (8, 2)
     np.testing.assert_allclose(np.asarray(obs[0, lo + 2 * 3: lo + 2 * 3 + 3]), [1.0, 0.3, -0.3], atol=1e-6)
-    scrambled = obs.at[..., lo:hi].set(jax.random.normal(jax.random.PRNGKey(3), (1, hi - lo)))
+    scrambled = obs.copy()
+    scrambled[..., lo:hi] = np.asarray(jax.random.normal(jax.random.PRNGKey(3), (1, hi - lo)))
     goal = _code("blue", "circle")[None]
-    action = jnp.full((1, 2), 0.3)
+    action = np.full((1, 2), 0.3, np.float32)
     for hide, same in ((None, False), ((lo, hi), True)):
         sac = SAC(SACConfig(hidden=16, object_attention=True, attention_toward=10.0), 2,
                   state_size=env.observation_size, object_slots=env.object_slots,
                   goal_mask=env.goal_object_mask("code"), trunk_hide=hide)
-        params = sac.init(jax.random.PRNGKey(0), Obs(obs, goal)).params
 
-        def out(o):
-            f = sac.join(o, goal)
-            return np.concatenate([np.concatenate(sac.actor.apply(params["actor"], f), -1).ravel(),
-                                   np.asarray(sac.critic.apply(params["critic"], f, action)).ravel()])
+        @jax.jit
+        def outs(key, obs, scrambled):  # the networks' outputs (actor ++ critic) for both observations
+            params = sac.init(key, Obs(obs, goal)).params
 
-        diff = np.abs(out(obs) - out(scrambled)).max()
+            def out(o):
+                f = sac.join(o, goal)
+                return jnp.concatenate([jnp.concatenate(sac.actor.apply(params["actor"], f), -1).ravel(),
+                                        sac.critic.apply(params["critic"], f, action).ravel()])
+
+            return out(obs), out(scrambled)
+
+        a, b = map(np.asarray, outs(jax.random.PRNGKey(0), obs, scrambled))
+        diff = np.abs(a - b).max()
         assert (diff < 1e-6) if same else (diff > 1e-4), (hide, diff)
     cfg = with_overrides(preset("colour_shape"), {
         "num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
@@ -257,7 +287,7 @@ def test_attention_hide_identity_keeps_the_per_combination_slots_out_of_the_netw
     gpim = GPIM(cfg, env)
     assert gpim.theta_sac.trunk_hide == (lo, hi) and gpim.mu_sac.trunk_hide is None
     assert not gpim.mu_sac.config.attention_hide_identity
-    state = gpim.init(jax.random.PRNGKey(0))
+    state = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))  # (shapes only: the init traced, not run)
     state = _traced_train_step(gpim, state)
     # π_θ's state MLP reads agent (2) + pooled offset (2) (+ action for the critic): 12 inputs fewer
     kernel = state.theta.params["actor"]["params"]["ObjectAttention_0"]["MLP_0"]["Dense_0"]["kernel"]
@@ -300,11 +330,17 @@ def test_colour_shape_attention_tool_scores_what_the_networks_score(env):
     names = ["blue_square", "red_circle", "blue_circle"]  # kinds 3, 0, 2
     obs = _obs(env, names, [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
     objs = obs[start:].reshape(count, od + fd)
-    h = heads(state.theta.params["actor"])["ObjectAttention_0"]
-    for g in range(4):
-        goal = gpim.theta_sac.encode_goal(state.theta.params["encoder"],
-                                          gpim.render(env.view_of_combo(jnp.array([g]))))
-        _, _, score = attend_objects(goal[0], objs[:, :od], objs[:, od:], h["A"], h["b"], gpim.theta_sac.goal_mask)
+
+    @jax.jit
+    def scores(theta_params, objs):  # the actor's attention scores of the three objects, per goal
+        h = heads(theta_params["actor"])["ObjectAttention_0"]
+        out = []
+        for g in range(4):
+            goal = gpim.theta_sac.encode_goal(theta_params["encoder"], gpim.render(env.view_of_combo(jnp.array([g]))))
+            out.append(attend_objects(goal[0], objs[:, :od], objs[:, od:], h["A"], h["b"], gpim.theta_sac.goal_mask)[2])
+        return out
+
+    for g, score in enumerate(scores(state.theta.params, objs)):
         np.testing.assert_allclose(np.asarray(score), tables["actor/ObjectAttention_0"][g, [3, 0, 2]], atol=1e-5)
 
 
@@ -317,7 +353,7 @@ def test_attention_bias_off_makes_the_attended_object_depend_on_the_goal_alone(e
         "sac": {"theta_object_attention": True, "attention_toward": 10.0, "attention_bias": False}})
     gpim = GPIM(cfg, env)
     assert gpim.mu_sac.config.attention_bias and not gpim.theta_sac.config.attention_bias
-    state = gpim.init(jax.random.PRNGKey(0))
+    state = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))  # (names and shapes only: traced, not run)
     flat = lambda t: ["/".join(str(getattr(k, "key", k)) for k in p) for p, _ in jax.tree_util.tree_flatten_with_path(t)[0]]  # noqa: E731
     theta_names = flat(state.theta.params)
     assert any(n.endswith("ObjectAttention_0/A") for n in theta_names)
@@ -330,12 +366,17 @@ def test_attention_bias_off_makes_the_attended_object_depend_on_the_goal_alone(e
     goal = _code("blue", "circle")[None]
     start, count, od, fd = env.object_slots
     objs = obs[..., start:start + count * (od + fd)].reshape((1, count, od + fd))
-    A = jax.random.normal(jax.random.PRNGKey(1), (4, fd))
-    b = jnp.zeros((fd,)).at[0].set(5.0)
+    b = np.zeros((fd,), np.float32)
+    b[0] = 5.0
     mask = env.goal_object_mask("code")
-    _, _, s0 = attend_objects(goal, objs[..., :od], objs[..., od:], A, jnp.zeros((fd,)), mask)
-    _, _, s1 = attend_objects(goal, objs[..., :od], objs[..., od:], A, b, mask)
-    np.testing.assert_allclose(np.asarray(s1 - s0), np.asarray(objs[..., od:] @ b), atol=1e-5)
+
+    @jax.jit
+    def scores(key, b):  # the score without and with the bias b, for a random A
+        A = jax.random.normal(key, (4, fd))
+        return [attend_objects(goal, objs[..., :od], objs[..., od:], A, bias, mask)[2] for bias in (jnp.zeros((fd,)), b)]
+
+    s0, s1 = map(np.asarray, scores(jax.random.PRNGKey(1), b))
+    np.testing.assert_allclose(s1 - s0, objs[..., od:] @ b, atol=1e-5)
     with pytest.raises(ConfigError, match="attention_bias false needs"):
         SACConfig(attention_bias=False)
 
@@ -376,27 +417,32 @@ def test_attention_heads_each_pool_their_own_object_into_their_own_mlp_rows(env)
 
     start, count, od, fd = env.object_slots
     obs = _obs(env, ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
-    goals = jnp.stack([_code("red", "square"), _code("blue", "circle"), _code("blue", "square")])
-    x = jnp.concatenate([jnp.broadcast_to(obs, (3, obs.shape[-1])), goals], -1)
+    goals = np.stack([_code("red", "square"), _code("blue", "circle"), _code("blue", "square")])
+    x = np.concatenate([np.broadcast_to(obs, (3, obs.shape[-1])), goals], -1)
     split, mask = obs.shape[-1], env.goal_object_mask("code")
     one = ObjectAttention((8,), 3, split, AttentionSpec(env.object_slots, mask=mask, init_scale=3.0))
     two = ObjectAttention((8,), 3, split, AttentionSpec(env.object_slots, mask=mask, init_scale=3.0, heads=2))
-    p1, p2 = one.init(jax.random.PRNGKey(0), x), two.init(jax.random.PRNGKey(1), x)
+    p1, p2 = jax.jit(one.init)(jax.random.PRNGKey(0), x), jax.jit(two.init)(jax.random.PRNGKey(1), x)
+    p1, p2 = jax.tree_util.tree_map(np.asarray, (p1, p2))  # (host copies: the edits below are numpy)
     assert p1["params"]["A"].shape == (4, fd) and p2["params"]["A"].shape == (2, 4, fd)
     assert p2["params"]["b"].shape == (2, fd)
     k1 = p1["params"]["MLP_0"]["Dense_0"]["kernel"]  # rows: state outside the objects, then pooled
     n_state = k1.shape[0] - od
     assert p2["params"]["MLP_0"]["Dense_0"]["kernel"].shape[0] == n_state + 2 * od
-    out1 = one.apply(p1, x)
+    out1 = np.asarray(jax.jit(one.apply)(p1, x))
     assert not np.allclose(out1[0], out1[1])  # the goal changes the output
+    two_apply = jax.jit(two.apply)
     for h in (0, 1):
         q = {"params": dict(p2["params"])}
-        q["params"]["A"] = q["params"]["A"].at[h].set(p1["params"]["A"])
-        q["params"]["b"] = q["params"]["b"].at[h].set(p1["params"]["b"])
-        kernel = jnp.zeros((n_state + 2 * od, k1.shape[1]))
-        kernel = kernel.at[:n_state].set(k1[:n_state]).at[n_state + h * od:n_state + (h + 1) * od].set(k1[n_state:])
+        q["params"]["A"] = q["params"]["A"].copy()
+        q["params"]["A"][h] = p1["params"]["A"]
+        q["params"]["b"] = q["params"]["b"].copy()
+        q["params"]["b"][h] = p1["params"]["b"]
+        kernel = np.zeros((n_state + 2 * od, k1.shape[1]), np.float32)
+        kernel[:n_state] = k1[:n_state]
+        kernel[n_state + h * od:n_state + (h + 1) * od] = k1[n_state:]
         q["params"]["MLP_0"] = {**p1["params"]["MLP_0"], "Dense_0": {**p1["params"]["MLP_0"]["Dense_0"], "kernel": kernel}}
-        np.testing.assert_allclose(two.apply(q, x), out1, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(two_apply(q, x)), out1, rtol=1e-5, atol=1e-5)
     with pytest.raises(ConfigError, match="attention_heads must be >= 1"):
         SACConfig(theta_object_attention=True, attention_heads=0)
     with pytest.raises(ConfigError, match="attention_heads needs"):
@@ -410,7 +456,7 @@ def test_theta_networks_get_the_configured_heads_and_mu_one(env):
         "num_envs": 4, "updates_per_step": 2, "holdout_goals": "blue_circle",
         "sac": {"theta_object_attention": True, "attention_heads": 4}})
     gpim = GPIM(cfg, env)
-    state = gpim.init(jax.random.PRNGKey(0))
+    state = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))  # (shapes only: the init traced, not run)
     for net in ("actor", "critic"):
         for name, p in state.theta.params[net]["params"].items():
             if name.startswith("ObjectAttention"):
