@@ -11,13 +11,14 @@ from gpim_jax.sac import SAC, Obs, Transition
 
 
 def test_kl_of_standard_normal_is_zero_and_known_values():
-    z = jnp.zeros((3, 2))
-    np.testing.assert_allclose(np.asarray(gaussian_kl(z, z)), 0.0, atol=1e-7)
+    z = np.zeros((3, 2), np.float32)
+    one = lambda *shape: np.ones(shape, np.float32)  # noqa: E731
+    kls = jax.jit(lambda *args: [gaussian_kl(m, v) for m, v in zip(args[::2], args[1::2])])(
+        z, z, one(1, 2), 0 * one(1, 2), 0 * one(1, 1), one(1, 1))
+    np.testing.assert_allclose(np.asarray(kls[0]), 0.0, atol=1e-7)
     # KL(N(1, 1) || N(0, 1)) = 1/2 per dim; KL(N(0, e) || N(0, 1)) = (e - 1 - 1)/2 per dim
-    np.testing.assert_allclose(float(gaussian_kl(jnp.ones((1, 2)), jnp.zeros((1, 2)))[0]), 1.0, rtol=1e-6)
-    np.testing.assert_allclose(
-        float(gaussian_kl(jnp.zeros((1, 1)), jnp.ones((1, 1)))[0]), 0.5 * (np.e - 2.0), rtol=1e-6
-    )
+    np.testing.assert_allclose(float(kls[1][0]), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(float(kls[2][0]), 0.5 * (np.e - 2.0), rtol=1e-6)
 
 
 def _enc(**kw):
@@ -34,9 +35,12 @@ def test_dis_loss_is_alpha_recon_plus_beta_kl_and_flags_switch_terms_off(image):
     params = VAEGoalEncoder(**kw).init(jax.random.PRNGKey(1), goal)
     assert "dec_mlp" in params["params"]  # init creates the decoder too
     key = jax.random.PRNGKey(2)
+    flags = [(1.0, 1.0), (0.0, 1.0), (1.0, 0.0), (2.0, 3.0)]
+    # (the init stays eager: its ops are the ones test_foreground_encoder_... and the others run)
+    every = jax.jit(lambda params, goal, key: [VAEGoalEncoder(alpha=a, beta=b, **kw).apply(params, goal, key, method="loss")
+                                               for a, b in flags])(params, goal, key)
     losses = {}
-    for a, b in [(1.0, 1.0), (0.0, 1.0), (1.0, 0.0), (2.0, 3.0)]:
-        loss, m = VAEGoalEncoder(alpha=a, beta=b, **kw).apply(params, goal, key, method="loss")
+    for (a, b), (loss, m) in zip(flags, every):
         losses[(a, b)] = (float(loss), float(m["vae_recon"]), float(m["vae_kl"]))
     rec, kl = losses[(1.0, 1.0)][1:]
     assert rec > 0 and kl > 0
@@ -48,17 +52,22 @@ def test_dis_loss_is_alpha_recon_plus_beta_kl_and_flags_switch_terms_off(image):
 
 def test_recon_term_is_squared_error_of_the_decoded_mean_when_variance_is_tiny():
     enc = _enc()
-    goal = jnp.array([[1.0, 9.0], [5.0, 5.0]])
+    goal = np.array([[1.0, 9.0], [5.0, 5.0]], np.float32)
     params = enc.init(jax.random.PRNGKey(0), goal)
     # force log σ² to its floor, so z = μ and recon = ‖D(μ) − g'‖² with g' the goal in [-1, 1]
-    p = jax.tree_util.tree_map(lambda x: x, params)
-    p["params"]["log_var_head"]["bias"] = jnp.full((2,), -50.0)
-    p["params"]["log_var_head"]["kernel"] = jnp.zeros_like(p["params"]["log_var_head"]["kernel"])
-    _, m = enc.apply(p, goal, jax.random.PRNGKey(3), method="loss")
-    mean, _ = enc.apply(p, goal, method="encode")
-    recon = enc.apply(p, mean, method="decode")
-    want = jnp.sum((recon - (goal / 5.0 - 1.0)) ** 2, -1).mean()
-    np.testing.assert_allclose(float(m["vae_recon"]), float(want), rtol=1e-3)
+    p = jax.tree_util.tree_map(np.asarray, params)
+    p["params"]["log_var_head"]["bias"] = np.full((2,), -50.0, np.float32)
+    p["params"]["log_var_head"]["kernel"] = np.zeros_like(p["params"]["log_var_head"]["kernel"])
+
+    @jax.jit
+    def recon_and_want(p, goal):
+        _, m = enc.apply(p, goal, jax.random.PRNGKey(3), method="loss")
+        mean, _ = enc.apply(p, goal, method="encode")
+        recon = enc.apply(p, mean, method="decode")
+        return m["vae_recon"], jnp.sum((recon - (goal / 5.0 - 1.0)) ** 2, -1).mean()
+
+    got, want = recon_and_want(p, goal)
+    np.testing.assert_allclose(float(got), float(want), rtol=1e-3)
 
 
 def _q_grad_into_encoder(policy_grad: bool):
@@ -68,15 +77,17 @@ def _q_grad_into_encoder(policy_grad: bool):
     sac = SAC(SACConfig(hidden=16, batch_size=8), 2, enc)
     b = 8
     k = jax.random.split(jax.random.PRNGKey(0), 5)
-    obs = Obs(state=jax.random.normal(k[0], (b, 2)), goal=jax.random.uniform(k[1], (b, 2)) * 10)
-    batch = Transition(obs=obs, action=jnp.tanh(jax.random.normal(k[2], (b, 2))),
-                       reward=jax.random.normal(k[3], (b,)), discount=jnp.ones((b,)),
-                       next_obs=Obs(state=obs.state + 0.1, goal=None))
+    # (host math on the random draws; the eager draws and init are the same for both calls)
+    obs = Obs(state=np.asarray(jax.random.normal(k[0], (b, 2))), goal=np.asarray(jax.random.uniform(k[1], (b, 2))) * 10)
+    batch = Transition(obs=obs, action=np.tanh(np.asarray(jax.random.normal(k[2], (b, 2)))),
+                       reward=jax.random.normal(k[3], (b,)), discount=np.ones((b,), np.float32),
+                       next_obs=Obs(state=obs.state + np.float32(0.1), goal=None))
     state = sac.init(k[4], obs)
     new_state, m = jax.jit(sac.update)(state, batch, jax.random.PRNGKey(7))
     assert float(m["critic_loss"]) > 0
+    state, new_state = jax.tree_util.tree_map(np.asarray, (state, new_state))
     moved = jax.tree_util.tree_map(
-        lambda a, b: float(jnp.abs(a - b).max()), state.params["encoder"], new_state.params["encoder"]
+        lambda a, b: float(np.abs(a - b).max()), state.params["encoder"], new_state.params["encoder"]
     )
     return max(jax.tree_util.tree_leaves(moved)), new_state, state
 
@@ -87,7 +98,7 @@ def test_without_pol_the_q_loss_does_not_reach_the_encoder():
     assert moved_with > 1e-6  # the Q loss trains E ...
     assert moved_without == 0.0  # ... unless w/o Pol stops its gradient
     # the critic itself still learns in w/o Pol
-    d = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), old.params["critic"], new.params["critic"])
+    d = jax.tree_util.tree_map(lambda a, b: float(np.abs(a - b).max()), old.params["critic"], new.params["critic"])
     assert max(jax.tree_util.tree_leaves(d)) > 1e-6
 
 
@@ -108,37 +119,45 @@ def test_vae_config_builds_the_encoder_with_its_flags():
 
 
 def test_foreground_encoder_does_not_see_the_background_colour():
-    from envs.colour_shape import BACKGROUNDS, shape_image
     from gpim_jax.networks import foreground_on_black
 
-    combos = jnp.arange(4)
-    grey = jax.vmap(lambda c: shape_image(c, BACKGROUNDS["grey"]))(combos)
-    white = jax.vmap(lambda c: shape_image(c, BACKGROUNDS["white"]))(combos)
-    black = jax.vmap(lambda c: shape_image(c, (0.0, 0.0, 0.0)))(combos)
+    grey, white = _colour_shape_pictures("grey"), _colour_shape_pictures("white")
+    black = np.asarray(_pictures_on(np.zeros(3, np.float32)))
     # re-composited on black, a grey- or white-background picture is the black-background one
-    np.testing.assert_allclose(np.asarray(foreground_on_black(grey)), np.asarray(black), atol=1e-4)
-    np.testing.assert_allclose(np.asarray(foreground_on_black(white)), np.asarray(black), atol=1e-4)
+    on_black = jax.jit(foreground_on_black)
+    np.testing.assert_allclose(np.asarray(on_black(grey)), black, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(on_black(white)), black, atol=1e-4)
     kw = dict(goal_shape=(50, 50, 3), z_dim=2, hidden=16)
     plain, fg = VAEGoalEncoder(**kw), VAEGoalEncoder(foreground=True, **kw)
     params = plain.init(jax.random.PRNGKey(0), grey)
-    gap = lambda enc: float(jnp.abs(enc.apply(params, grey) - enc.apply(params, white)).max())
-    spread = float(jnp.abs(fg.apply(params, grey) - fg.apply(params, grey)[::-1]).max())
+
+    @jax.jit
+    def outputs(params, grey, white, key):  # each encoder's codes of both, and fg's recon terms
+        codes = {name: (enc.apply(params, grey), enc.apply(params, white)) for name, enc in (("plain", plain), ("fg", fg))}
+        recon = [fg.apply(params, goal, key, method="loss")[1]["vae_recon"] for goal in (grey, white)]
+        return codes, recon
+
+    codes, (recon_g, recon_w) = jax.tree_util.tree_map(np.asarray, outputs(params, grey, white, jax.random.PRNGKey(1)))
+    gap = lambda name: float(np.abs(codes[name][0] - codes[name][1]).max())  # noqa: E731
+    spread = float(np.abs(codes["fg"][0] - codes["fg"][0][::-1]).max())
     assert spread > 1e-3
-    assert gap(fg) < 1e-3 * spread  # grey and white goals encode alike ...
-    assert gap(plain) > 0.3 * spread  # ... which the plain encoder does not do
+    assert gap("fg") < 1e-3 * spread  # grey and white goals encode alike ...
+    assert gap("plain") > 0.3 * spread  # ... which the plain encoder does not do
     # the reconstruction target is the re-composited picture too
-    _, m_g = fg.apply(params, grey, jax.random.PRNGKey(1), method="loss")
-    _, m_w = fg.apply(params, white, jax.random.PRNGKey(1), method="loss")
-    np.testing.assert_allclose(float(m_g["vae_recon"]), float(m_w["vae_recon"]), rtol=1e-4)
+    np.testing.assert_allclose(float(recon_g), float(recon_w), rtol=1e-4)
 
 
 def test_vae_batch_takes_dis_loss_on_the_first_goals_only():
-    goal = jax.random.uniform(jax.random.PRNGKey(0), (8, 2)) * 10.0
+    goal = np.asarray(jax.random.uniform(jax.random.PRNGKey(0), (8, 2))) * np.float32(10.0)
     params = _enc().init(jax.random.PRNGKey(1), goal)
     key = jax.random.PRNGKey(2)
-    part, _ = _enc(loss_batch=3).apply(params, goal, key, method="loss")
-    first, _ = _enc().apply(params, goal[:3], key, method="loss")
-    whole, _ = _enc().apply(params, goal, key, method="loss")
+
+    @jax.jit
+    def losses(params, goal, key):
+        return [enc.apply(params, g, key, method="loss")[0]
+                for enc, g in ((_enc(loss_batch=3), goal), (_enc(), goal[:3]), (_enc(), goal))]
+
+    part, first, whole = losses(params, goal, key)
     np.testing.assert_allclose(float(part), float(first), rtol=1e-6)
     assert abs(float(part) - float(whole)) > 1e-4
 
@@ -159,18 +178,31 @@ def test_foreground_and_vae_batch_are_checked_before_any_compile():
     assert g.theta_sac.encoder.foreground and g.theta_sac.encoder.loss_batch == 16
 
 
-def _colour_shape_pictures(background):
-    from envs.colour_shape import BACKGROUNDS, shape_image
+@jax.jit
+def _pictures_on(background):  # the four combinations on a plain background [3] (one compile for all)
+    from envs.colour_shape import shape_image
 
-    return jax.vmap(lambda c: shape_image(c, BACKGROUNDS[background]))(jnp.arange(4))  # rc, rs, bc, bs
+    return jax.vmap(lambda c: shape_image(c, background))(jnp.arange(4))
+
+
+def _colour_shape_pictures(background):
+    from envs.colour_shape import BACKGROUNDS
+
+    return np.asarray(_pictures_on(np.asarray(BACKGROUNDS[background], np.float32)))  # rc, rs, bc, bs
 
 
 def test_factorised_encoder_halves_see_only_colour_or_only_shape():
     grey, white = _colour_shape_pictures("grey"), _colour_shape_pictures("white")
     kw = dict(goal_shape=(50, 50, 3), z_dim=4, hidden=16)
     fac, plain = VAEGoalEncoder(factorised=True, **kw), VAEGoalEncoder(foreground=True, **kw)
-    z = fac.apply(fac.init(jax.random.PRNGKey(0), grey), grey)
-    colour, shape = np.asarray(z[:, :2]), np.asarray(z[:, 2:])
+
+    @jax.jit
+    def codes(key, grey, white):
+        fac_params, plain_params = fac.init(key, grey), plain.init(key, grey)
+        return fac.apply(fac_params, grey), fac.apply(fac_params, white), plain.apply(plain_params, grey)
+
+    z, zw, zp = map(np.asarray, codes(jax.random.PRNGKey(0), grey, white))
+    colour, shape = z[:, :2], z[:, 2:]
     # combos 0..3 = red circle, red square, blue circle, blue square
     spread = lambda a, b: float(np.abs(a - b).max())
     assert spread(colour[0], colour[2]) > 1e-3 and spread(shape[0], shape[1]) > 1e-3
@@ -178,10 +210,8 @@ def test_factorised_encoder_halves_see_only_colour_or_only_shape():
     assert spread(colour[2], colour[3]) < 1e-3 * spread(colour[0], colour[2])
     assert spread(shape[0], shape[2]) < 1e-3 * spread(shape[0], shape[1])  # same shape, other colour
     assert spread(shape[1], shape[3]) < 1e-3 * spread(shape[0], shape[1])
-    zw = fac.apply(fac.init(jax.random.PRNGKey(0), grey), white)
-    assert spread(np.asarray(zw), np.asarray(z)) < 1e-3 * spread(shape[0], shape[1])  # background-invariant
+    assert spread(zw, z) < 1e-3 * spread(shape[0], shape[1])  # background-invariant
     # the unfactorised encoder mixes the two: its first half moves with the shape, its second with the colour
-    zp = np.asarray(plain.apply(plain.init(jax.random.PRNGKey(0), grey), grey))
     assert spread(zp[0, :2], zp[1, :2]) > 0.1 * spread(zp[0, :2], zp[2, :2])
     assert spread(zp[0, 2:], zp[2, 2:]) > 0.1 * spread(zp[0, 2:], zp[1, 2:])
 
@@ -195,14 +225,14 @@ def test_factorised_encoder_and_factor_mask_compose_a_held_out_combination():
 
     env = ColourShapeNav()
     rows = env.goal_factor_mask("image")
-    mask = jnp.asarray([rows[0], rows[0], rows[1], rows[1]])  # z_dim 4: two dims per factor
-    feats = jax.vmap(combo_code)(jnp.arange(4))  # one object of each combination
-    offsets = jnp.eye(4)  # pooled offset = the attention weights
+    mask = np.asarray([rows[0], rows[0], rows[1], rows[1]])  # z_dim 4: two dims per factor
+    feats = np.asarray(jax.jit(jax.vmap(combo_code))(np.arange(4)))  # one object of each combination
+    offsets = np.eye(4, dtype=np.float32)  # pooled offset = the attention weights
     enc = VAEGoalEncoder(goal_shape=(50, 50, 3), z_dim=4, hidden=32, factorised=True)
     grey = _colour_shape_pictures("grey")
-    train = jnp.array([0, 1, 3])  # the blue circle (2) is held out
-    params = {"enc": enc.init(jax.random.PRNGKey(0), grey), "A": 0.1 * jax.random.normal(jax.random.PRNGKey(1), (4, 4)),
-              "b": jnp.zeros(4)}
+    train = np.array([0, 1, 3])  # the blue circle (2) is held out
+    params = jax.jit(lambda k_enc, k_A: {"enc": enc.init(k_enc, grey), "A": 0.1 * jax.random.normal(k_A, (4, 4)),
+                                         "b": jnp.zeros(4)})(jax.random.PRNGKey(0), jax.random.PRNGKey(1))
 
     def attention(p, pictures):
         z = enc.apply(p["enc"], pictures)
@@ -227,9 +257,10 @@ def test_factorised_encoder_and_factor_mask_compose_a_held_out_combination():
         return p
 
     params = fit(params)
-    w_train = np.asarray(attention(params, grey[train]))
-    assert np.all(w_train[np.arange(3), np.asarray(train)] > 0.9)
-    w_held = np.asarray(attention(params, _colour_shape_pictures("white")[2:3]))[0]
+    w_train, w_held = map(np.asarray, jax.jit(lambda p, a, b: (attention(p, a), attention(p, b)))(
+        params, grey[train], _colour_shape_pictures("white")[2:3]))
+    assert np.all(w_train[np.arange(3), train] > 0.9)
+    w_held = w_held[0]
     assert int(np.argmax(w_held)) == 2 and w_held[2] > 0.5, w_held
 
 
