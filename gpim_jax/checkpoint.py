@@ -110,4 +110,10 @@ def restore(run_dir: Path, abstract_state, step: Optional[int] = None):
     finally:
         mngr.close()
     jax.tree_util.tree_map(lambda a, b: None, state, abstract_state)  # same structure
+    if all(getattr(a, "sharding", None) is None for a in jax.tree_util.tree_leaves(abstract_state)):
+        # Orbax hands back arrays committed to a device; a fresh init_state's are not, and jit
+        # lowers the two differently (sharding annotations), so the train call compiled for a
+        # fresh state would compile again for a restored one (and miss a persistent cache).
+        # Placed afresh from host memory, the restored state is uncommitted like a fresh one.
+        state = jax.device_put(jax.device_get(state))
     return state

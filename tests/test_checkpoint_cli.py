@@ -34,15 +34,17 @@ def test_checkpoint_round_trip_restores_identical_state(trained_run, tmp_path):
     b, mb = call(restored)
     _leaves_equal(jax.device_get(a), jax.device_get(b))
     _leaves_equal(ma, mb)
+    # a restored state enters the program compiled for a fresh one (orbax's committed arrays
+    # would lower with sharding annotations: a second compile of the same call)
+    call(init_state(cfg, gpim.env))
+    assert call._cache_size() == 1
 
 
-def test_checkpoint_mismatch_is_one_line_error(tmp_path):
-    cfg = tiny_config(goal_render="state")
-    gpim = build(cfg)
-    checkpoint.save(tmp_path, init_state(cfg, gpim.env), 0)
-    other = build(tiny_config(goal_render="state", sac=cfg.sac.__class__(hidden=48, batch_size=16)))
+def test_checkpoint_mismatch_is_one_line_error(trained_run):
+    run_dir, cfg, _ = trained_run  # (restoring only reads it)
+    other = build(tiny_config(sac=cfg.sac.__class__(hidden=48, batch_size=16)))
     with pytest.raises(checkpoint.CheckpointError, match="does not match") as e:
-        checkpoint.restore(tmp_path, abstract_state(other))
+        checkpoint.restore(run_dir, abstract_state(other))
     assert "\n" not in str(e.value)
 
 
