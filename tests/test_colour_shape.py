@@ -1,5 +1,7 @@
 """Colour-shape navigation: render, goal spec, distance/success, the held-out goal set."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,57 +18,66 @@ def env():
     return make_env("colour_shape")
 
 
+@functools.lru_cache(maxsize=None)
+def _jit(env, name, **static):
+    """``env.<name>`` (with the keyword arguments ``static`` fixed), jitted once per env."""
+    return jax.jit(functools.partial(getattr(env, name), **static))
+
+
 def _state(env, agent, names, pos):
-    combos = jnp.array([combo_index(*n.split("_")) for n in names], jnp.int32)
-    return env.state_from_layout(jnp.asarray(agent, jnp.float32), combos, jnp.asarray(pos, jnp.float32))
+    combos = np.array([combo_index(*n.split("_")) for n in names], np.int32)
+    return _jit(env, "state_from_layout")(np.asarray(agent, np.float32), combos, np.asarray(pos, np.float32))
 
 
 def test_view_is_distance_per_combination_and_code_names_the_nearest_object(env):
     s = _state(env, [2.0, 2.0], ["red_square", "blue_circle", "blue_square"], [[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
-    view = np.asarray(env.goal_view(s))
+    view = np.asarray(_jit(env, "goal_view")(s))
     want = np.full(4, ABSENT)
     want[combo_index("red", "square")] = 1.0
     want[combo_index("blue", "circle")] = 6.0
     want[combo_index("blue", "square")] = 5.0
     np.testing.assert_allclose(view, want, atol=1e-5)  # red circle is absent
-    code = np.asarray(jax.jit(lambda v: env.render_goal(v, "code"))(jnp.asarray(view)))
+    code_of = jax.jit(lambda v: env.render_goal(v, "code"))
+    code = np.asarray(code_of(view))
     np.testing.assert_array_equal(code, [1, 0, 0, 1])  # colour red, shape square
     # after walking to the blue circle, the code is blue circle
     for _ in range(6):
-        s = env.step(s, jnp.array([1.0, 0.0]))
-    np.testing.assert_array_equal(np.asarray(env.render_goal(env.goal_view(s), "code")), [0, 1, 1, 0])
+        s = _jit(env, "step")(s, np.array([1.0, 0.0], np.float32))
+    np.testing.assert_array_equal(np.asarray(code_of(_jit(env, "goal_view")(s))), [0, 1, 1, 0])
 
 
 def test_render_is_deterministic_and_goal_spec_matches_what_pi_theta_gets(env):
-    views = jax.vmap(env.goal_view)(jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 6)))
+    views = jax.jit(lambda key: jax.vmap(env.goal_view)(jax.vmap(env.reset)(jax.random.split(key, 6))))(jax.random.PRNGKey(0))
     for mode in env.render_modes:
         g = GPIM(tiny_config(env="colour_shape", goal_render=mode), env)
         a, b = np.asarray(jax.jit(g.render)(views)), np.asarray(jax.jit(g.render)(views))
         np.testing.assert_array_equal(a, b)
         assert a.shape[1:] == tuple(g.goal_spec.shape) and str(a.dtype) == g.goal_spec.dtype
-    img_grey = np.asarray(env.render_goal(views[0], "image"))
-    img_white = np.asarray(env.render_goal(views[0], "image_white"))
+    img_grey, img_white = map(np.asarray, jax.jit(lambda v: (env.render_goal(v, "image"), env.render_goal(v, "image_white")))(
+        views[0]))
     np.testing.assert_allclose(img_grey[0, 0], 0.5, atol=1e-4)
     np.testing.assert_allclose(img_white[0, 0], 1.0, atol=1e-4)
     np.testing.assert_allclose(img_grey[25, 25], img_white[25, 25], atol=1e-3)  # same shape, same colour
 
 
 def test_distance_and_success_hand_computed(env):
-    goal = env.view_of_combo(jnp.int32(combo_index("blue", "square")))
-    achieved = jnp.array([[ABSENT, 3.0, 0.5, 4.0], [ABSENT, 3.0, 0.5, 0.8]])
+    achieved = np.array([[ABSENT, 3.0, 0.5, 4.0], [ABSENT, 3.0, 0.5, 0.8]], np.float32)
+    distance, success = jax.jit(lambda combo, achieved: (lambda goal: (env.goal_distance(achieved, goal), env.success(achieved, goal)))(
+        env.view_of_combo(combo)))(np.int32(combo_index("blue", "square")), achieved)
     # distance of the agent to the goal's object (blue square = index 3) over 10
-    np.testing.assert_allclose(np.asarray(env.goal_distance(achieved, goal)), [0.4, 0.08], atol=1e-6)
-    np.testing.assert_array_equal(np.asarray(env.success(achieved, goal)), [False, True])
+    np.testing.assert_allclose(np.asarray(distance), [0.4, 0.08], atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(success), [False, True])
 
 
 def test_eval_tasks_hold_their_target_and_blue_circle_set(env):
-    s0, gv = env.eval_tasks(jax.random.PRNGKey(3), 64)
-    target = np.asarray(gv.argmin(-1))
+    eval_tasks = jax.jit(env.eval_tasks, static_argnums=(1, 2))
+    s0, gv = eval_tasks(jax.random.PRNGKey(3), 64)
+    target = np.asarray(gv).argmin(-1)
     combos = np.asarray(s0.pipeline_state["combos"])
     assert all(t in c for t, c in zip(target, combos))  # the goal's object is in the layout
     assert len(set(target.tolist())) == 4
-    s0, gv = env.eval_tasks(jax.random.PRNGKey(3), 64, "blue_circle")
-    assert np.all(np.asarray(gv.argmin(-1)) == BLUE_CIRCLE)
+    s0, gv = eval_tasks(jax.random.PRNGKey(3), 64, "blue_circle")
+    assert np.all(np.asarray(gv).argmin(-1) == BLUE_CIRCLE)
     assert all(BLUE_CIRCLE in c for c in np.asarray(s0.pipeline_state["combos"]))
     for c in np.asarray(s0.pipeline_state["combos"]):
         assert len(set(c.tolist())) == 3  # still three distinct combinations
@@ -101,10 +112,10 @@ def test_discriminator_sees_which_object_not_where():
 
     env = ColourShapeNav(disc_mode="centred")
     names = ["red_square", "blue_circle", "blue_square"]
-    pos = jnp.array([[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]])
-    a = env.goal_view(_state(env, [2.0, 2.5], names, pos))
-    b = env.goal_view(_state(env, [4.0, 4.5], names, pos + 2.0))  # the whole scene shifted
-    fa, fb = np.asarray(env.disc_features(a)), np.asarray(env.disc_features(b))
+    pos = np.array([[2.0, 3.0], [8.0, 2.0], [5.0, 6.0]], np.float32)
+    view_and_features = jax.jit(lambda s: (lambda v: (v, env.disc_features(v)))(env.goal_view(s)))
+    a, fa = map(np.asarray, view_and_features(_state(env, [2.0, 2.5], names, pos)))
+    b, fb = map(np.asarray, view_and_features(_state(env, [4.0, 4.5], names, pos + 2.0)))  # the whole scene shifted
     np.testing.assert_allclose(fa, fb, atol=1e-5)  # where the scene is does not matter
     assert fa[combo_index("red", "circle")] == 0.0  # absent
     np.testing.assert_allclose(fa.sum(), 0.0, atol=1e-5)  # centred over the present objects
@@ -123,8 +134,8 @@ def test_discriminator_sees_which_object_not_where():
 
 def test_default_discriminator_sees_only_the_object_the_agent_is_at(env):
     assert env.disc_mode == "touched"
-    views = jnp.array([[0.3, 3.0, ABSENT, 4.0], [2.0, 3.0, ABSENT, 0.0], [2.0, 0.6, ABSENT, 0.9]])
-    f = np.asarray(env.disc_features(views))
+    views = np.array([[0.3, 3.0, ABSENT, 4.0], [2.0, 3.0, ABSENT, 0.0], [2.0, 0.6, ABSENT, 0.9]], np.float32)
+    f = np.asarray(jax.jit(env.disc_features)(views))
     np.testing.assert_array_equal(f, [[1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 0, 0]])  # 0.6 > touch radius
     with pytest.raises(ValueError, match="disc_mode"):
         type(env)(disc_mode="psychic")
@@ -138,33 +149,35 @@ def test_agent_stops_at_the_first_object_its_move_touches():
     env = ColourShapeNav()
     s = _state(env, [2.0, 2.0], names, pos)
     step = jax.jit(env.step)
-    s = step(s, jnp.array([1.0, 0.0]))  # passes 0.2 from the red square: stops on it
+    right = np.array([1.0, 0.0], np.float32)
+    s = step(s, right)  # passes 0.2 from the red square: stops on it
     np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.2], atol=1e-6)
     assert bool(s.pipeline_state["stopped"])
     for a in ([1.0, 0.0], [-1.0, 1.0]):  # and stays there
-        s = step(s, jnp.array(a))
+        s = step(s, np.array(a, np.float32))
     np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.2], atol=1e-6)
-    view = env.goal_view(s)
-    assert bool(env.goal_valid(view)) and int(env.goal_combo(view)) == combo_index("red", "square")
+    valid, combo = jax.jit(lambda s: (lambda v: (env.goal_valid(v), env.goal_combo(v)))(env.goal_view(s)))(s)
+    assert bool(valid) and int(combo) == combo_index("red", "square")
     # a long move that crosses two objects stops at the first one on its way
     s = _state(env, [4.2, 2.0], names, pos)
-    s = step(s, jnp.array([1.0, 0.0]))
+    s = step(s, right)
     np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [5.0, 2.0], atol=1e-6)
     # without stop_at_object the agent walks through
     free = ColourShapeNav(stop_at_object=False)
-    s = free.step(_state(free, [2.0, 2.0], names, pos), jnp.array([1.0, 0.0]))
+    free_step = jax.jit(lambda s, a: (lambda s: (s, free.goal_valid(free.goal_view(s))))(free.step(s, a)))
+    s, valid = free_step(_state(free, [2.0, 2.0], names, pos), right)
     np.testing.assert_allclose(np.asarray(s.pipeline_state["agent"]), [3.0, 2.0], atol=1e-6)
-    assert bool(free.goal_valid(free.goal_view(s)))  # 0.2 from the red square: at it
-    s = free.step(s, jnp.array([1.0, 0.0]))
-    assert not bool(free.goal_valid(free.goal_view(s)))  # (4, 2): 1.0 from the blue circle
+    assert bool(valid)  # 0.2 from the red square: at it
+    s, valid = free_step(s, right)
+    assert not bool(valid)  # (4, 2): 1.0 from the blue circle
 
 
 def test_pi_theta_starts_where_its_goal_object_is(env):
     keys = jax.random.split(jax.random.PRNGKey(5), 200)
-    goals = jax.vmap(env.view_of_combo)(jnp.arange(200, dtype=jnp.int32) % 4)
+    goals = jax.jit(jax.vmap(env.view_of_combo))(np.arange(200, dtype=np.int32) % 4)
     s0 = jax.jit(jax.vmap(env.reset_for_goal))(keys, goals)
     combos = np.asarray(s0.pipeline_state["combos"])
-    target = np.asarray(goals.argmin(-1))
+    target = np.asarray(goals).argmin(-1)
     assert all(t in c for t, c in zip(target, combos))
     assert all(len(set(c.tolist())) == 3 for c in combos)
     slot = np.array([list(c).index(t) for t, c in zip(target, combos)])
@@ -173,11 +186,12 @@ def test_pi_theta_starts_where_its_goal_object_is(env):
 
 def test_goals_that_name_no_object_are_replaced_by_valid_ones(env):
     g = GPIM(tiny_config(env="colour_shape", num_skills=4), env)
-    views = jnp.array([[0.0, 3.0, 4.0, ABSENT], [2.0, 3.0, 4.0, ABSENT], [ABSENT, 3.0, 0.0, 5.0],
-                       [ABSENT, 1.0, 2.0, 3.0]])
-    skill = jnp.array([0, 1, 2, 3])
-    out_v, out_s = jax.jit(g.hold_out)(views, skill, jax.random.PRNGKey(0))
-    assert bool(env.goal_valid(out_v).all())  # only goals at an object reach π_θ
+    views = np.array([[0.0, 3.0, 4.0, ABSENT], [2.0, 3.0, 4.0, ABSENT], [ABSENT, 3.0, 0.0, 5.0],
+                      [ABSENT, 1.0, 2.0, 3.0]], np.float32)
+    skill = np.array([0, 1, 2, 3], np.int32)
+    out_v, out_s, valid = jax.jit(lambda views, skill, key: (lambda v, s: (v, s, env.goal_valid(v)))(
+        *g.hold_out(views, skill, key)))(views, skill, jax.random.PRNGKey(0))
+    assert bool(np.asarray(valid).all())  # only goals at an object reach π_θ
     for v, s in zip(np.asarray(out_v), np.asarray(out_s)):  # each with its own skill
         assert (s == 0 and v[0] == 0.0) or (s == 2 and v[2] == 0.0)
 
@@ -217,11 +231,11 @@ def test_goalless_stagger_releases_skills_one_at_a_time():
 
     env = make_env("colour_shape")
     cfg = tiny_config(env="colour_shape", disc=DiscConfig(goalless_log_q=-5.0, goalless_after=100, goalless_stagger=50))
-    on = GPIM(cfg, env).goalless_on
-    skills = jnp.arange(4)
-    assert np.asarray(on(jnp.int32(99), skills)).tolist() == [False] * 4
-    assert np.asarray(on(jnp.int32(100), skills)).tolist() == [True, False, False, False]
-    assert np.asarray(on(jnp.int32(200), skills)).tolist() == [True, True, True, False]
+    on = jax.jit(GPIM(cfg, env).goalless_on)
+    skills = np.arange(4, dtype=np.int32)
+    assert np.asarray(on(np.int32(99), skills)).tolist() == [False] * 4
+    assert np.asarray(on(np.int32(100), skills)).tolist() == [True, False, False, False]
+    assert np.asarray(on(np.int32(200), skills)).tolist() == [True, True, True, False]
     assert GPIM(tiny_config(env="colour_shape"), env).goalless_on(jnp.int32(0), skills) is None
 
 
