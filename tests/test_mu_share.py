@@ -2,7 +2,6 @@
 goal of their own π_μ episode (g = Render(s_T), stored as ``final_view``)."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -42,14 +41,19 @@ def test_mu_buffer_holds_each_episodes_final_view(env):
     state = init_state(cfg, env)
     assert state.mu_buffer.data["final_view"].shape == (cfg.buffer_capacity(T), env.view_size)
     # from a rollout: every step of episode b carries that episode's last next_view
-    skill = jnp.arange(16) % 4
-    traj = gpim.rollout_mu(state.mu.params, skill, jax.random.PRNGKey(0))
-    items = gpim.mu_items(traj, skill)
-    final = np.asarray(items["final_view"]).reshape(T, 16, -1)
-    np.testing.assert_array_equal(final, np.broadcast_to(np.asarray(traj.next_view[-1]), final.shape))
+    skill = np.arange(16, dtype=np.int32) % 4
+
+    @jax.jit
+    def last_and_final(params, key):  # a rollout's last next_view, and its items' final_view
+        traj = gpim.rollout_mu(params, skill, key)
+        return traj.next_view[-1], gpim.mu_items(traj, skill)["final_view"]
+
+    last, final = map(np.asarray, last_and_final(state.mu.params, jax.random.PRNGKey(0)))
+    final = final.reshape(T, 16, -1)
+    np.testing.assert_array_equal(final, np.broadcast_to(last, final.shape))
     # in the buffer after a train step (S = 1: slots 0..T·B−1, time-major)
     state, _ = jax.jit(make_train_step(cfg, env))(state)
-    data = jax.tree_util.tree_map(lambda x: np.asarray(x[: 16 * T]).reshape((T, 16) + x.shape[1:]),
+    data = jax.tree_util.tree_map(lambda x: np.asarray(x)[: 16 * T].reshape((T, 16) + x.shape[1:]),
                                   state.mu_buffer.data)
     np.testing.assert_array_equal(data["final_view"], np.broadcast_to(data["next_view"][-1], data["final_view"].shape))
     assert not np.array_equal(data["final_view"], data["next_view"])  # the agents moved: a real check
@@ -60,25 +64,31 @@ def _batches(env, n_theta, final_views):
     (next_view and goal views that differ from them, so that a mix-up shows)."""
     o, a, d = env.observation_size, env.action_size, env.view_size
     n = final_views.shape[0]
-    theta_b = {"obs": jnp.arange(n_theta, dtype=jnp.float32)[:, None] * jnp.ones((1, o)),
-               "skill": jnp.full((n_theta,), 3, jnp.int32), "action": jnp.zeros((n_theta, a)),
-               "next_obs": jnp.zeros((n_theta, o)), "next_view": jnp.full((n_theta, d), 7.0),
-               "done": jnp.zeros((n_theta,)),
-               "goal_view": env.view_of_combo(jnp.full((n_theta,), combo_index("red", "square")))}
-    mu_b = {"obs": -1.0 - jnp.arange(n, dtype=jnp.float32)[:, None] * jnp.ones((1, o)),
-            "skill": jnp.arange(n, dtype=jnp.int32) % 3, "action": jnp.ones((n, a)),
-            "next_obs": jnp.ones((n, o)), "next_view": jnp.full((n, d), 9.0),
-            "done": jnp.ones((n,)), "final_view": final_views}
+    f32 = np.float32
+    # (host arrays: the same values as jnp's, without a compile per op)
+    theta_b = {"obs": np.arange(n_theta, dtype=f32)[:, None] * np.ones((1, o), f32),
+               "skill": np.full((n_theta,), 3, np.int32), "action": np.zeros((n_theta, a), f32),
+               "next_obs": np.zeros((n_theta, o), f32), "next_view": np.full((n_theta, d), 7.0, f32),
+               "done": np.zeros((n_theta,), f32),
+               "goal_view": _view_of_combo(env, np.full((n_theta,), combo_index("red", "square"), np.int32))}
+    mu_b = {"obs": -1.0 - np.arange(n, dtype=f32)[:, None] * np.ones((1, o), f32),
+            "skill": np.arange(n, dtype=np.int32) % 3, "action": np.ones((n, a), f32),
+            "next_obs": np.ones((n, o), f32), "next_view": np.full((n, d), 9.0, f32),
+            "done": np.ones((n,), f32), "final_view": final_views}
     return theta_b, mu_b
+
+
+def _view_of_combo(env, combos):
+    return np.asarray(jax.jit(env.view_of_combo)(combos))
 
 
 def _final_views(env):
     """8 π_μ final views: valid goals, one blue circle (held out) and two at no object."""
     red_circle, blue_square = combo_index("red", "circle"), combo_index("blue", "square")
-    views = env.view_of_combo(jnp.array([red_circle, blue_square, BLUE_CIRCLE, red_circle,
-                                         blue_square, red_circle, blue_square, red_circle]))
-    views = views.at[3].set(jnp.full((NUM_COMBOS,), 3.0))  # at no object: no goal
-    views = views.at[6].set(jnp.array([ABSENT, 0.8, ABSENT, 2.0]))  # nearest 0.8 > touch radius
+    views = _view_of_combo(env, np.array([red_circle, blue_square, BLUE_CIRCLE, red_circle,
+                                          blue_square, red_circle, blue_square, red_circle], np.int32)).copy()
+    views[3] = np.full((NUM_COMBOS,), 3.0)  # at no object: no goal
+    views[6] = [ABSENT, 0.8, ABSENT, 2.0]  # nearest 0.8 > touch radius
     return views, np.array([True, True, False, False, True, True, False, True])
 
 
@@ -112,8 +122,8 @@ def test_mu_as_theta_with_two_buffer_blocks_replaces_each_blocks_head(env):
     out, _ = jax.jit(gpim.mu_as_theta)(theta_b, mu_b)
     # block 0 (rows 0..7) takes μ items 0..3 at rows 0..3, block 1 (rows 8..15) items 4..7 at rows 8..11
     rows = np.concatenate([np.arange(4), 8 + np.arange(4)])
-    want = np.asarray(theta_b["obs"][:, 0]).copy()
-    want[rows[allowed]] = np.asarray(mu_b["obs"][:, 0])[allowed]
+    want = theta_b["obs"][:, 0].copy()
+    want[rows[allowed]] = mu_b["obs"][:, 0][allowed]
     np.testing.assert_array_equal(np.asarray(out["obs"][:, 0]), want)
 
 
