@@ -30,7 +30,7 @@ def test_default_off_keeps_the_buffer_layout(env):
     cfg = _cfg()
     assert cfg.theta_mu_share == 0.0
     gpim = GPIM(cfg, env)
-    state = init_state(cfg, env)
+    state = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))  # (the layout only: nothing to compile)
     assert set(state.mu_buffer.data) == set(gpim._step_item()) and "final_view" not in state.mu_buffer.data
     assert "final_view" not in state.theta_buffer.data
 

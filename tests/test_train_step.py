@@ -36,7 +36,7 @@ def test_train_step_compiles_once_and_advances():
 def test_theta_buffer_stores_goal_views_not_images():
     cfg = tiny_config(goal_render="image")
     gpim = GPIM(cfg, make_env("nav2d"))
-    state = init_state(cfg, gpim.env)
+    state = jax.eval_shape(gpim.init, jax.random.PRNGKey(0))  # (shapes only: nothing to compile)
     assert state.theta_buffer.data["goal_view"].shape == (400, 2)
     assert all(x.size <= 400 * 4 for x in jax.tree_util.tree_leaves(state.theta_buffer.data))
 
