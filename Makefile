@@ -11,8 +11,8 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet --no-compile -e ".[cpu,dev]"
-	@# pip byte-compiles what it installs on one core (~40 s of a ~70 s install on the 2-core CI
-	@# machine); compileall on all cores takes ~20 s, skipping packages nothing here imports
+	@# pip byte-compiles what it installs on one core (~40 s of a ~70 s install on a 2-core
+	@# machine like CI's); compileall on all cores takes ~20 s, skipping packages nothing here imports
 	@# (OpenGL, pip, setuptools, pyasn1_modules: a fifth of the files). Like pip's, its failures
 	@# are not fatal.
 	$(PY) -m compileall -q -j 0 -x '/site-packages/(OpenGL|pip|setuptools|pyasn1_modules)/' \

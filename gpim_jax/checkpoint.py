@@ -114,6 +114,9 @@ def restore(run_dir: Path, abstract_state, step: Optional[int] = None):
         # Orbax hands back arrays committed to a device; a fresh init_state's are not, and jit
         # lowers the two differently (sharding annotations), so the train call compiled for a
         # fresh state would compile again for a restored one (and miss a persistent cache).
-        # Placed afresh from host memory, the restored state is uncommitted like a fresh one.
-        state = jax.device_put(jax.device_get(state))
+        # Placed afresh from host memory, the restored state is uncommitted like a fresh one
+        # (the restored device copy is dropped first: the state is never on the device twice).
+        host = jax.device_get(state)
+        del state
+        return jax.device_put(host)
     return state
