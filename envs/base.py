@@ -113,6 +113,17 @@ class GoalEnv(Env):
         del render_mode
         return None
 
+    def goal_table_views(self) -> Optional[jax.Array]:
+        """For envs whose goals come from a finite set (``encoder.goal_table``): ``[G, d]`` views
+        that render to each of the G goals, with :meth:`goal_index` naming the one a view renders
+        to, so that ``render_goal(v) == render_goal(goal_table_views()[goal_index(v)])`` for every
+        view and render mode. None: the goals are not a finite set."""
+        return None
+
+    def goal_index(self, view: jax.Array) -> jax.Array:
+        """``[..., d]`` views -> ``[...]`` int32: the row of :meth:`goal_table_views` each renders as."""
+        raise NotImplementedError(f"env {self.name!r} has no finite goal table")
+
     def goal_view(self, state: State) -> jax.Array:
         raise NotImplementedError
 

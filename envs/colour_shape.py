@@ -325,6 +325,13 @@ class ColourShapeNav(GoalEnv):
     def sample_goal_views(self, key, n):
         return self.view_of_combo(jax.random.randint(key, (n,), 0, NUM_COMBOS))
 
+    def goal_table_views(self) -> jax.Array:
+        """Every goal is one of the NUM_COMBOS combinations: one view per combination."""
+        return self.view_of_combo(jnp.arange(NUM_COMBOS))
+
+    def goal_index(self, view: jax.Array) -> jax.Array:
+        return self.goal_combo(view).astype(jnp.int32)
+
     def eval_tasks(self, key: jax.Array, n: int, goal_set: Optional[str] = None):
         """Fresh layouts, the goal naming one of their three objects at random; with
         ``goal_set="blue_circle"`` one object of every layout is the blue circle, and it is the goal."""

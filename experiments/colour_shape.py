@@ -48,6 +48,9 @@ HELD_OUT = {"holdout_goals": "blue_circle"}
 IMAGE_GOALS = {"goal_render": "image"}
 # E's z as a colour half and a shape half (encoder.factorised, on the foreground-on-black picture)
 FACTORISED_ENCODER = {"encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True}}
+# ... with E encoding the env's 4 goal images once per update and gathering (encoder.goal_table):
+# the same z, Dis_loss the same in expectation, ~4x the env steps/s of the image variants on a CPU
+FACTORISED_TABLE = {"encoder": {**FACTORISED_ENCODER["encoder"], "goal_table": True}}
 THETA_ATTENTION = {"theta_object_attention": True, "attention_toward": 10.0}  # π_θ's object attention
 # π_θ's attention as its only goal path: its MLP blind to the per-combination slots and no
 # goal-independent term b in the score (sac.attention_bias false). With ±1 codes an object
@@ -82,7 +85,7 @@ VARIANTS = {
     "heldout_image_factorised_attend_uniform": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_UNIFORM,
                                                 **FACTORISED_ENCODER},
     "heldout_image_factorised_attend_heads": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_HEADS,
-                                              **FACTORISED_ENCODER},
+                                              **FACTORISED_TABLE},
 }
 EVAL_SEED = 123
 

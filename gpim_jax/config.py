@@ -238,6 +238,13 @@ class EncoderConfig:
     # see the colour), and with sac.theta_object_attention each half scores only the object features
     # of its factor (the env's goal_factor_mask): an explicit structural prior, not learnt
     factorised: bool = False
+    # vae, envs whose goals come from a finite set (the env's goal_table_views, e.g. colour_shape's
+    # 4 combinations): π_θ's replay batches carry each goal's index, and E encodes the G table
+    # goals once per update and gathers, the same z as encoding each rendered goal; Dis_loss weights
+    # each table goal by its share of the batch (the same loss in expectation, one z sample per
+    # distinct goal). A speed-up for image goals (4 images per update, not 128): an optimisation,
+    # not a change of the method
+    goal_table: bool = False
 
     def __post_init__(self):
         _check(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import distrax
 import flax.linen as nn
@@ -353,6 +353,13 @@ class VAEGoalEncoder(nn.Module):
     :func:`foreground_coverage`) through :class:`ImageBody`, so it does not depend on the colour.
     An explicit structural prior (two named factors), not something the β-VAE learns; D decodes
     the whole z as usual.
+
+    ``table`` (goals from a finite set, ``encoder.goal_table``): a function giving the env's
+    ``[G, *goal_shape]`` goal table. The encoder then also takes integer goals ``[B]``, indices
+    into it: E encodes the G table goals once and gathers, so ``E(table)[i] == E(table[i])``
+    exactly, at a cost of G goals instead of B (colour_shape: 4 images, not a 128 batch). In
+    ``loss`` each table goal's terms are weighted by its share of the batch: the same Dis_loss in
+    expectation, one z sample per distinct goal. Image goals still take the image path.
     """
 
     goal_shape: Sequence[int]
@@ -368,6 +375,7 @@ class VAEGoalEncoder(nn.Module):
     loss_batch: Optional[int] = None  # Dis_loss on the first loss_batch goals only (None = all)
     foreground: bool = False  # images: read them through foreground_on_black (background-invariant)
     factorised: bool = False  # images: z = (colour half, shape half) from separate pathways (above)
+    table: Optional[Callable[[], jax.Array]] = None  # finite goal sets: integer goals index it (above)
 
     has_loss = True
 
@@ -414,7 +422,18 @@ class VAEGoalEncoder(nn.Module):
             goal = goal.reshape(goal.shape[:1] + (-1,))
         return goal
 
+    def _is_index(self, goal) -> bool:
+        """Integer goals ``[B]``: indices into ``table`` (static: from the dtype)."""
+        if not jnp.issubdtype(goal.dtype, jnp.integer):
+            return False
+        if self.table is None or goal.ndim != 1:
+            raise ValueError(f"integer goals {goal.shape} need a goal table (encoder.goal_table) and shape [B]")
+        return True
+
     def encode(self, goal):
+        if self._is_index(goal):
+            mean, log_var = self._encode_prepared(self._prepare(self.table()))
+            return mean[goal], log_var[goal]
         return self._encode_prepared(self._prepare(goal))
 
     def _encode_prepared(self, x):
@@ -447,12 +466,18 @@ class VAEGoalEncoder(nn.Module):
         """``(Dis_loss, metrics)``, averaged over the batch (its first ``loss_batch`` goals)."""
         if self.loss_batch is not None:
             goal = goal[: self.loss_batch]
-        target = self._prepare(goal)  # E's input and D's target
+        index = self._is_index(goal)
+        target = self._prepare(self.table() if index else goal)  # E's input and D's target
         mean, log_var = self._encode_prepared(target)
         z = mean + jnp.exp(0.5 * log_var) * jax.random.normal(key, mean.shape)
         recon = self.decode(z)
-        rec = jnp.sum((recon - target).reshape(target.shape[0], -1) ** 2, axis=-1).mean()
-        kl = gaussian_kl(mean, log_var).mean()
+        rec = jnp.sum((recon - target).reshape(target.shape[0], -1) ** 2, axis=-1)
+        kl = gaussian_kl(mean, log_var)
+        if index:  # the table's goals, each weighted by its share of the batch
+            weight = jnp.mean(jax.nn.one_hot(goal, target.shape[0], dtype=jnp.float32), axis=0)
+            rec, kl = jnp.sum(weight * rec), jnp.sum(weight * kl)
+        else:
+            rec, kl = rec.mean(), kl.mean()
         loss = self.alpha * rec + self.beta * kl
         return loss, {"vae_recon": rec, "vae_kl": kl}
 

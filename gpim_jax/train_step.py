@@ -67,6 +67,15 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
     kind = config.encoder.kind
     if kind == "auto":
         kind = "spatial_softmax" if spec.kind == "image" else "identity"
+    table = None
+    if config.encoder.goal_table:
+        if kind != "vae":
+            raise ConfigError(f"encoder.goal_table needs encoder.kind vae, got {kind!r}")
+        if env.goal_table_views() is None:
+            raise ConfigError(f"encoder.goal_table needs an env whose goals are a finite set; {env.name!r} has no goal_table_views")
+
+        def table():  # the G goals, rendered inside the traced update (G renders, not B)
+            return jax.vmap(lambda v: env.render_goal(v, render_mode))(env.goal_table_views())
     if kind == "identity":
         if spec.kind == "image":
             return IdentityEncoder()
@@ -92,7 +101,7 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
             goal_shape=tuple(spec.shape), z_dim=e.z_dim, hidden=config.sac.hidden,
             alpha=e.vae_alpha, beta=e.vae_beta, policy_grad=e.vae_policy_grad,
             channels=e.channels, patch=e.patch, loss_batch=e.vae_batch,
-            foreground=e.foreground, factorised=e.factorised,
+            foreground=e.foreground, factorised=e.factorised, table=table,
             low=None if spec.kind == "image" else spec.low, high=None if spec.kind == "image" else spec.high,
         )
     raise ConfigError(f"unknown encoder kind {kind!r}")
@@ -220,6 +229,13 @@ class GPIM:
         flat = views.reshape((-1, views.shape[-1]))
         goals = jax.vmap(lambda v: self.env.render_goal(v, self.render_mode))(flat)
         return goals.reshape(views.shape[:-1] + goals.shape[1:])
+
+    def theta_goals(self, views: jax.Array) -> jax.Array:
+        """π_θ's goals in its replay batches: rendered from ``views``, or with
+        ``encoder.goal_table`` their indices into the env's goal table (E renders the table)."""
+        if self.config.encoder.goal_table:
+            return self.env.goal_index(views)
+        return self.render(views)
 
     def disc_view(self, view, t=None):
         """What q_φ scores: the view of s_{t+1}, and with ``disc.time_input`` also its step index
@@ -548,9 +564,9 @@ class GPIM:
         else:
             reward = self.disc.reward(disc_params, self.disc_view(b["next_view"], b.get("t")), b["skill"],
                                       goalless_on=goalless_on)
-        next_goal = self.render(b["next_goal_view"]) if self.trajectory_goals else None
+        next_goal = self.theta_goals(b["next_goal_view"]) if self.trajectory_goals else None
         return Transition(
-            obs=Obs(state=b["obs"], goal=self.render(b["goal_view"])),
+            obs=Obs(state=b["obs"], goal=self.theta_goals(b["goal_view"])),
             action=b["action"],
             reward=reward,
             discount=1.0 - b["done"],

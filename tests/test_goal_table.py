@@ -1,0 +1,116 @@
+"""encoder.goal_table: π_θ's batches carry goal indices and E encodes the env's finite goal table
+once and gathers. It must give the same goals, the same z and the same update as rendering each
+goal, and refuse, before any compile, configs it cannot serve."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs import make_env
+from experiments.colour_shape import VARIANTS
+from gpim_jax.config import ConfigError, EncoderConfig, GPIMConfig, preset, with_overrides
+from gpim_jax.sac import Obs, Transition
+from gpim_jax.train_step import GPIM
+
+
+def _image_config(goal_table: bool, **encoder):
+    cfg = with_overrides(preset("colour_shape"), VARIANTS["heldout_image_factorised_attend_heads"])
+    enc = dataclasses.replace(cfg.encoder, goal_table=goal_table, vae_batch=8, **encoder)
+    return dataclasses.replace(cfg, encoder=enc, sac=dataclasses.replace(cfg.sac, hidden=32, batch_size=16))
+
+
+def test_colour_shape_goal_table_renders_every_goal_in_every_mode():
+    env = make_env("colour_shape")
+
+    @jax.jit
+    def renders(key):
+        k_reset, k_agent, k_views = jax.random.split(key, 3)
+        states = jax.vmap(env.reset)(jax.random.split(k_reset, 64))  # goal views of real layouts
+        agents = jax.random.uniform(k_agent, (64, 2), minval=0.0, maxval=env.size)
+        real = jax.vmap(lambda s, a: env.goal_view(env.state_from_layout(a, s.pipeline_state["combos"],
+                                                                         s.pipeline_state["obj_pos"])))(states, agents)
+        views = jnp.concatenate([real, env.sample_goal_views(k_views, 16)])
+        table, index = env.goal_table_views(), env.goal_index(views)
+        out = {}
+        for mode in env.render_modes:
+            render = jax.vmap(lambda v, m=mode: env.render_goal(v, m))
+            out[mode] = (render(views), render(table)[index])
+        return out, index
+
+    out, index = renders(jax.random.PRNGKey(0))
+    assert index.dtype == np.int32 and len(np.unique(np.asarray(index))) == 4  # every goal occurs
+    for mode, (direct, gathered) in out.items():
+        np.testing.assert_array_equal(np.asarray(direct), np.asarray(gathered), err_msg=mode)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 1.0])
+def test_table_update_matches_the_rendered_update(alpha):
+    """One π_θ SAC update (critic + E by Q loss and Dis_loss, actor, α, targets) from one state on
+    one batch: goals as rendered images vs as table indices. With α = 0 Dis_loss is the KL alone,
+    which has no sampled z, so the two updates must agree to float rounding; with α = 1 the
+    reconstruction's z samples differ (one per distinct goal), so only the Q parts must agree."""
+    plain, table = (GPIM(_image_config(t, vae_alpha=alpha), make_env("colour_shape")) for t in (False, True))
+    env, n = plain.env, 16
+    state = jax.jit(lambda k: plain.theta_sac.init(k, Obs(state=jnp.zeros((1, env.observation_size)),
+                                                          goal=plain.render(env.sample_goal_views(k, 1)))))(
+        jax.random.PRNGKey(1))
+
+    def batch(g, key):
+        k = jax.random.split(key, 5)
+        views = env.sample_goal_views(k[0], n)
+        obs = jax.random.normal(k[1], (n, env.observation_size))
+        return Transition(obs=Obs(state=obs, goal=g.theta_goals(views)),
+                          action=jax.random.uniform(k[2], (n, env.action_size), minval=-1.0, maxval=1.0),
+                          reward=jax.random.normal(k[3], (n,)), discount=jnp.ones((n,)),
+                          next_obs=Obs(state=jax.random.normal(k[4], (n, env.observation_size)), goal=None))
+
+    @jax.jit
+    def both(state, key):
+        bp, bt = batch(plain, key), batch(table, key)
+        return bt.obs.goal, plain.theta_sac.update(state, bp, key), table.theta_sac.update(state, bt, key)
+
+    goals, (sp, mp), (st, mt) = both(state, jax.random.PRNGKey(2))
+    assert goals.dtype == np.int32 and goals.shape == (n,)
+    # the reconstruction metric is reported (not trained on) at α = 0: its z samples differ
+    assert float(mp.pop("vae_recon")) != float(mt.pop("vae_recon"))
+    if alpha == 0.0:  # every parameter, optimiser moment and metric
+        for a, b in zip(jax.tree_util.tree_leaves((sp, mp)), jax.tree_util.tree_leaves((st, mt))):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
+    else:
+        for name in ("q", "vae_kl"):
+            np.testing.assert_allclose(float(mp[name]), float(mt[name]), rtol=1e-5)
+        enc = lambda s: jax.tree_util.tree_leaves(s.params["encoder"])  # noqa: E731
+        assert any(not np.allclose(a, b) for a, b in zip(enc(sp), enc(st)))  # the recon gradients differ
+    # E was trained in both (not a no-op update that would agree trivially)
+    moved = [not np.allclose(a, b) for a, b in zip(jax.tree_util.tree_leaves(state.params["encoder"]),
+                                                   jax.tree_util.tree_leaves(st.params["encoder"]))]
+    assert any(moved)
+
+
+def test_encoder_reads_table_indices_as_the_goals_they_name():
+    g = GPIM(_image_config(True), make_env("colour_shape"))
+    enc, env = g.theta_sac.encoder, g.env
+
+    @jax.jit
+    def features(key):
+        views = env.sample_goal_views(key, 12)
+        params = enc.init(key, g.render(views))
+        return enc.apply(params, g.render(views)), enc.apply(params, g.theta_goals(views))
+
+    direct, gathered = features(jax.random.PRNGKey(3))
+    np.testing.assert_allclose(np.asarray(direct), np.asarray(gathered), rtol=1e-5, atol=1e-6)
+
+
+def test_goal_table_is_checked_before_any_compile():
+    with pytest.raises(ConfigError, match="needs an env whose goals are a finite set"):
+        GPIM(GPIMConfig(env="nav2d", goal_render="image", encoder=EncoderConfig(kind="vae", goal_table=True)),
+             make_env("nav2d"))
+    with pytest.raises(ConfigError, match="needs encoder.kind vae"):
+        GPIM(GPIMConfig(env="colour_shape", goal_render="image", encoder=EncoderConfig(kind="spatial_softmax", goal_table=True)),
+             make_env("colour_shape"))
+    enc = GPIM(_image_config(True), make_env("colour_shape")).theta_sac.encoder
+    with pytest.raises(ValueError, match="need a goal table"):
+        dataclasses.replace(enc, table=None).init(jax.random.PRNGKey(0), jnp.zeros((2,), jnp.int32))
