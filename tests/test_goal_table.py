@@ -46,13 +46,11 @@ def test_colour_shape_goal_table_renders_every_goal_in_every_mode():
         np.testing.assert_array_equal(np.asarray(direct), np.asarray(gathered), err_msg=mode)
 
 
-@pytest.mark.parametrize("alpha", [0.0, 1.0])
-def test_table_update_matches_the_rendered_update(alpha):
+def test_table_update_matches_the_rendered_update():
     """One π_θ SAC update (critic + E by Q loss and Dis_loss, actor, α, targets) from one state on
-    one batch: goals as rendered images vs as table indices. With α = 0 Dis_loss is the KL alone,
-    which has no sampled z, so the two updates must agree to float rounding; with α = 1 the
-    reconstruction's z samples differ (one per distinct goal), so only the Q parts must agree."""
-    plain, table = (GPIM(_image_config(t, vae_alpha=alpha), make_env("colour_shape")) for t in (False, True))
+    one batch: goals as rendered images vs as table indices. With vae_alpha = 0 Dis_loss is the KL
+    alone, which has no sampled z, so the two updates must agree to float rounding."""
+    plain, table = (GPIM(_image_config(t, vae_alpha=0.0), make_env("colour_shape")) for t in (False, True))
     env, n = plain.env, 16
     state = jax.jit(lambda k: plain.theta_sac.init(k, Obs(state=jnp.zeros((1, env.observation_size)),
                                                           goal=plain.render(env.sample_goal_views(k, 1)))))(
@@ -74,34 +72,37 @@ def test_table_update_matches_the_rendered_update(alpha):
 
     goals, (sp, mp), (st, mt) = both(state, jax.random.PRNGKey(2))
     assert goals.dtype == np.int32 and goals.shape == (n,)
-    # the reconstruction metric is reported (not trained on) at α = 0: its z samples differ
+    # the reconstruction is reported (not trained on) at α = 0: its z samples differ (one per table goal)
     assert float(mp.pop("vae_recon")) != float(mt.pop("vae_recon"))
-    if alpha == 0.0:  # every parameter, optimiser moment and metric
-        for a, b in zip(jax.tree_util.tree_leaves((sp, mp)), jax.tree_util.tree_leaves((st, mt))):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
-    else:
-        for name in ("q", "vae_kl"):
-            np.testing.assert_allclose(float(mp[name]), float(mt[name]), rtol=1e-5)
-        enc = lambda s: jax.tree_util.tree_leaves(s.params["encoder"])  # noqa: E731
-        assert any(not np.allclose(a, b) for a, b in zip(enc(sp), enc(st)))  # the recon gradients differ
-    # E was trained in both (not a no-op update that would agree trivially)
+    for a, b in zip(jax.tree_util.tree_leaves((sp, mp)), jax.tree_util.tree_leaves((st, mt))):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
+    # E was trained (not a no-op update that would agree trivially)
     moved = [not np.allclose(a, b) for a, b in zip(jax.tree_util.tree_leaves(state.params["encoder"]),
                                                    jax.tree_util.tree_leaves(st.params["encoder"]))]
     assert any(moved)
 
 
 def test_encoder_reads_table_indices_as_the_goals_they_name():
+    """z of an index is z of the goal it names; Dis_loss weights each table goal by its share of
+    the batch (with σ² at its floor z ≈ μ, so the loss of indices ≈ the loss of their goals)."""
     g = GPIM(_image_config(True), make_env("colour_shape"))
     enc, env = g.theta_sac.encoder, g.env
+    views = env.view_of_combo(jnp.array([1] * 9 + [2]))  # shares 0 / 0.9 / 0.1 / 0
 
     @jax.jit
     def features(key):
-        views = env.sample_goal_views(key, 12)
-        params = enc.init(key, g.render(views))
-        return enc.apply(params, g.render(views)), enc.apply(params, g.theta_goals(views))
+        images, index = g.render(views), g.theta_goals(views)
+        params = enc.init(key, images)
+        floor = {k: {"bias": jnp.full_like(v["bias"], -50.0), "kernel": jnp.zeros_like(v["kernel"])}
+                 for k, v in params["params"].items() if k in ("colour_heads_1", "shape_heads_1")}
+        params = {"params": {**params["params"], **floor}}
+        loss = lambda goal: enc.apply(params, goal, key, method="loss")[1]  # noqa: E731
+        return enc.apply(params, images), enc.apply(params, index), loss(images), loss(index)
 
-    direct, gathered = features(jax.random.PRNGKey(3))
+    direct, gathered, loss_direct, loss_index = features(jax.random.PRNGKey(3))
     np.testing.assert_allclose(np.asarray(direct), np.asarray(gathered), rtol=1e-5, atol=1e-6)
+    for name in ("vae_recon", "vae_kl"):
+        np.testing.assert_allclose(float(loss_direct[name]), float(loss_index[name]), rtol=2e-3)
 
 
 def test_goal_table_is_checked_before_any_compile():
