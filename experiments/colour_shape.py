@@ -18,6 +18,9 @@ object, π_θ deterministic) on 50 fresh layouts per goal set:
   (``sac.attention_bias`` false). ``heldout_code_attend_soft``: the same with A ~ N(0, 0.1²) at init
   (``sac.attention_init_scale``); ``heldout_code_attend_uniform``: that, and no ``attention_toward``;
   ``heldout_code_attend_heads``: that, with four attention heads per network (``sac.attention_heads``).
+* ``heldout_image_factorised_attend_heads``: the image version of that, with E encoding the env's
+  four goal images once per update (``encoder.goal_table``); ``..._rendered``: the same with every
+  goal of a batch rendered and encoded (the cost reference of ``benchmarks.colour_shape_variant_cost``).
 
     python -m experiments.colour_shape --variant main --out runs/cs_main
     python -m experiments.colour_shape --variant heldout_image --out runs/cs_heldout_image
@@ -86,6 +89,9 @@ VARIANTS = {
                                                 **FACTORISED_ENCODER},
     "heldout_image_factorised_attend_heads": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_HEADS,
                                               **FACTORISED_TABLE},
+    # the same, every goal of a batch rendered and encoded (no goal table): the cost reference
+    "heldout_image_factorised_attend_heads_rendered": {**HELD_OUT, **IMAGE_GOALS, "sac": ATTEND_HEADS,
+                                                       **FACTORISED_ENCODER},
 }
 EVAL_SEED = 123
 

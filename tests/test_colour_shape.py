@@ -257,6 +257,9 @@ def test_every_experiment_variant_builds_and_attend_variants_leave_attention_as_
         if name.endswith("_heads"):  # uniform's π_θ with four heads; π_μ keeps one
             assert gpim.theta_sac.config.attention_heads == 4 and gpim.mu_sac.config.attention_heads == 1, name
             assert gpim.theta_sac.config.attention_init_scale == 0.1 and gpim.theta_sac.config.attention_toward == 0.0
+        if name.startswith("heldout_image_factorised_attend_heads"):  # the table, or every goal rendered
+            assert (gpim.theta_sac.encoder.table is not None) == (not name.endswith("_rendered")), name
+            assert gpim.theta_sac.config.attention_heads == 4, name
 
 
 def test_colour_shape_seeds_table_mean_and_t_interval(tmp_path, capsys):

@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from envs import make_env
-from experiments.colour_shape import VARIANTS
-from gpim_jax.config import ConfigError, EncoderConfig, GPIMConfig, preset, with_overrides
+from gpim_jax.config import ConfigError, EncoderConfig, GPIMConfig, SACConfig
 from gpim_jax.sac import Obs, Transition
 from gpim_jax.train_step import GPIM
 
 
 def _image_config(goal_table: bool, **encoder):
-    cfg = with_overrides(preset("colour_shape"), VARIANTS["heldout_image_factorised_attend_heads"])
-    enc = dataclasses.replace(cfg.encoder, goal_table=goal_table, vae_batch=8, **encoder)
-    return dataclasses.replace(cfg, encoder=enc, sac=dataclasses.replace(cfg.sac, hidden=32, batch_size=16))
+    """colour_shape with image goals and the factorised β-VAE (small plain networks: the table is
+    the encoder's business, whatever π_θ's networks are)."""
+    enc = EncoderConfig(kind="vae", foreground=True, factorised=True, vae_batch=8, goal_table=goal_table, **encoder)
+    return GPIMConfig(env="colour_shape", goal_render="image", encoder=enc, sac=SACConfig(hidden=32, layers=1, batch_size=16))
 
 
 def test_colour_shape_goal_table_renders_every_goal_in_every_mode():
