@@ -52,7 +52,7 @@ IMAGE_GOALS = {"goal_render": "image"}
 # E's z as a colour half and a shape half (encoder.factorised, on the foreground-on-black picture)
 FACTORISED_ENCODER = {"encoder": {"kind": "vae", "vae_batch": 32, "foreground": True, "factorised": True}}
 # ... with E encoding the env's 4 goal images once per update and gathering (encoder.goal_table):
-# the same z, Dis_loss the same in expectation, ~4x the env steps/s of the image variants on a CPU
+# the same z, Dis_loss the same in expectation, 3.2x the env steps/s of rendering every goal (this CPU)
 FACTORISED_TABLE = {"encoder": {**FACTORISED_ENCODER["encoder"], "goal_table": True}}
 THETA_ATTENTION = {"theta_object_attention": True, "attention_toward": 10.0}  # π_θ's object attention
 # π_θ's attention as its only goal path: its MLP blind to the per-combination slots and no
