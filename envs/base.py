@@ -29,6 +29,8 @@ Optional parts, with defaults that fit position goals:
   (``(start, count, offset_dim, feature_dim)``: ``count`` objects from ``start`` on, each its
   offset from the agent then its features), and which goal features may match which object
   features, for ``sac.object_attention`` (default: no slots; every pair may match).
+* ``goal_table_views()`` / ``goal_index(view)``: for goals from a finite set, one view per goal
+  and the row a view renders as, for ``encoder.goal_table`` (default: None, no table).
 """
 
 from __future__ import annotations

@@ -71,7 +71,7 @@ def make_goal_encoder(config: GPIMConfig, env: GoalEnv, render_mode: str):
     if config.encoder.goal_table:
         if kind != "vae":
             raise ConfigError(f"encoder.goal_table needs encoder.kind vae, got {kind!r}")
-        if env.goal_table_views() is None:
+        if jax.eval_shape(env.goal_table_views) is None:  # shapes only: nothing runs before a compile
             raise ConfigError(f"encoder.goal_table needs an env whose goals are a finite set; {env.name!r} has no goal_table_views")
 
         def table():  # the G goals, rendered inside the traced update (G renders, not B)
