@@ -590,17 +590,18 @@ class GPIM:
         return pair, unstack(m)
 
     # -- Algorithm 1 ----------------------------------------------------------------------
-    def train_step(self, state: GPIMState):
-        cfg = self.config
-        key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
-        k_hold = jax.random.fold_in(k_theta, 1)
+    def collect(self, state: GPIMState, skill: jax.Array, k_mu, k_theta, k_hold):
+        """Steps I and II of one train step and the render between them: π_μ's rollouts with
+        skills ``skill`` from s_0 ~ p_0, goals rendered from the states it reached, and π_θ's
+        rollouts towards them from s̃_0 ~ p_0 (in lockstep, or beside the previous step's goals
+        with ``overlap_rollouts``). Returns ``(mu_traj, theta_traj, theta_views, theta_skill,
+        pending)``: π_θ's goals as views (what the goals were rendered from), their skills, and
+        the goals left for the next train step (``(None, None)`` unless overlapping)."""
 
         def envs(x, axis=0):  # the env axis split over the mesh (no-op on one device)
             return parallel.constrain_envs(x, self.mesh, axis)
 
-        # 2. ω ~ p(ω)
-        skill = envs(jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills))
-        if cfg.overlap_rollouts:
+        if self.config.overlap_rollouts:
             # Step II of the previous iteration's goals runs beside this iteration's Step I
             theta_views, theta_skill = state.pending_goal_views, state.pending_skill
             mu_traj, theta_traj = self.rollout_both(state.mu.params, skill, state.theta.params, theta_views, k_mu)
@@ -624,6 +625,64 @@ class GPIM:
             # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
             theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
             pending = (None, None)
+        return mu_traj, theta_traj, theta_views, theta_skill, pending
+
+    def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps):
+        """One update of the three learners on fresh replay batches: q_φ's SGD step on π_μ's
+        data, then π_μ's and π_θ's SAC updates, each rewarded by q_φ as it was before its step.
+        ``carry`` is ``(mu, theta, disc)``; with ``fuse``, ``mu`` holds both SAC states stacked
+        and ``theta`` is unused. Returns ``(carry, metrics)``."""
+        cfg = self.config
+        mu, theta, disc = carry
+        k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(key, 4)
+        mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
+        on = self.goalless_on(env_steps, mb["skill"])  # disc.goalless_after
+        mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
+        # q_φ: one SGD step on π_μ's data only
+        disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
+        tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
+        share_m = {}
+        if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own final goal
+            mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
+            tb, used = self.mu_as_theta(tb, mu_b)
+            share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
+        theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
+        # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
+        if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
+            mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
+        else:
+            mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd)
+            theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
+        m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
+             **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean(), **share_m}
+        return (mu, theta, disc), m
+
+    def learn(self, mu: SACState, theta: SACState, disc, mu_buffer, theta_buffer, env_steps, key):
+        """``updates_per_step`` learn steps in one ``lax.scan`` (unrolled ``update_unroll``
+        times). A pure function of the learners and the two replay buffers, usable on its own.
+        Returns ``(mu, theta, disc, metrics)``, each metric stacked over the updates."""
+        cfg = self.config
+
+        def step(carry, k):
+            return self.learn_step(carry, k, mu_buffer, theta_buffer, env_steps)
+
+        keys = jax.random.split(key, cfg.updates_per_step)
+        if self.fuse:
+            (pair, _, disc), upd_m = jax.lax.scan(step, (stack(mu, theta), None, disc), keys, unroll=cfg.update_unroll)
+            mu, theta = unstack(pair)
+        else:
+            (mu, theta, disc), upd_m = jax.lax.scan(step, (mu, theta, disc), keys, unroll=cfg.update_unroll)
+        return mu, theta, disc, upd_m
+
+    def train_step(self, state: GPIMState):
+        cfg = self.config
+        key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
+        k_hold = jax.random.fold_in(k_theta, 1)
+
+        # 2. ω ~ p(ω)
+        skill = parallel.constrain_envs(jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills), self.mesh)
+        # Steps I and II: π_μ's rollouts, their goals, π_θ's rollouts towards them
+        mu_traj, theta_traj, theta_views, theta_skill, pending = self.collect(state, skill, k_mu, k_theta, k_hold)
 
         mu_buffer = buffer_add(state.mu_buffer, self.mu_items(mu_traj, skill))
         # (trajectory goals: g_t = Render(s_{t+1}), rendered from π_μ's next_obs at t)
@@ -631,39 +690,9 @@ class GPIM:
         theta_buffer = buffer_add(state.theta_buffer,
                                   self.theta_items(theta_traj, theta_skill, theta_views, goal_obs))
 
-        def update(carry, k):
-            mu, theta, disc = carry  # (with fuse: mu = both SAC states stacked, theta unused)
-            k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(k, 4)
-            mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
-            on = self.goalless_on(state.env_steps, mb["skill"])  # disc.goalless_after
-            mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
-            # q_φ: one SGD step on π_μ's data only
-            disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
-            tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
-            share_m = {}
-            if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own final goal
-                mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
-                tb, used = self.mu_as_theta(tb, mu_b)
-                share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
-            theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(state.env_steps, tb["skill"]))
-            # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
-            if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
-                mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
-            else:
-                mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd)
-                theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
-            m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
-                 **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean(), **share_m}
-            return (mu, theta, disc), m
-
-        keys = jax.random.split(k_upd, cfg.updates_per_step)
-        if self.fuse:
-            (pair, _, disc), upd_m = jax.lax.scan(update, (stack(state.mu, state.theta), None, state.disc), keys,
-                                                  unroll=cfg.update_unroll)
-            mu, theta = unstack(pair)
-        else:
-            (mu, theta, disc), upd_m = jax.lax.scan(update, (state.mu, state.theta, state.disc), keys,
-                                                    unroll=cfg.update_unroll)
+        # Step III: q_φ, π_μ and π_θ learn from their replay buffers
+        mu, theta, disc, upd_m = self.learn(state.mu, state.theta, state.disc, mu_buffer, theta_buffer,
+                                            state.env_steps, k_upd)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
                                                         skill[None],

@@ -1,6 +1,8 @@
 """Fused SAC updates: π_μ's and π_θ's SAC steps as one vmapped update give the same result as
 two updates in a row, and the train step picks the fused path only where it applies."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -18,15 +20,21 @@ def _close(a, b, tol=1e-5):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=tol, atol=tol)
 
 
+def _filled(updates_per_step=0, **kw):
+    """A GPIM (trajectory state goals, learned α) and a state whose replay buffers hold one
+    train step's rollouts; with updates_per_step 0 that train step does no update."""
+    sac = tiny_config().sac.__class__(hidden=32, batch_size=16, learn_alpha=True)
+    cfg = tiny_config(goal_render="state", goal_mode="trajectory", sac=sac, updates_per_step=updates_per_step, **kw)
+    fill = tiny_config(goal_render="state", goal_mode="trajectory", sac=sac, updates_per_step=0)
+    gpim = GPIM(cfg, make_env("nav2d"))
+    state, _ = jax.jit(make_train_step(fill, gpim.env))(init_state(cfg, gpim.env))
+    return gpim, state
+
+
 def test_pair_update_equals_two_updates():
     # trajectory goals: π_θ's next goal is explicit, π_μ's is "the same" (None): both paths
-    cfg = tiny_config(goal_render="state", goal_mode="trajectory", sac=tiny_config().sac.__class__(
-        hidden=32, batch_size=16, learn_alpha=True))
-    gpim = GPIM(cfg, make_env("nav2d"))
+    gpim, state = _filled()
     assert gpim.fuse
-    state = init_state(cfg, gpim.env)
-    # fill the buffers with one train step's rollouts (no updates)
-    state, _ = jax.jit(make_train_step(tiny_config(**{**cfg.__dict__, "updates_per_step": 0}), gpim.env))(state)
     mb = buffer_sample(state.mu_buffer, jax.random.PRNGKey(1), 16)
     tb = buffer_sample(state.theta_buffer, jax.random.PRNGKey(2), 16)
     mu_tr, th_tr = gpim.mu_batch(state.disc.params, mb), gpim.theta_batch(state.disc.params, tb)
@@ -66,27 +74,26 @@ def test_fuse_applies_only_to_parameter_free_vector_goals():
         tiny_config(fuse_updates="maybe")
 
 
-def test_update_unroll_gives_the_same_train_step():
-    """config.update_unroll only changes how the update loop is laid out (lax.scan unroll): the
-    same updates, in the same order, on the same batches and keys. 5 updates with unroll 2 also
-    covers a trip count the unroll does not divide. (Final state goals only, the cheapest train step
-    to compile: the update loop is the same code for every goal mode and render, and each costs two
-    train-step compiles.)"""
-    goal_mode = "final"
-    env = make_env("nav2d")
+def test_update_unroll_gives_the_same_updates():
+    """config.update_unroll only changes how the update loop (``GPIM.learn``, Step III) is laid
+    out (lax.scan unroll): the same updates, in the same order, on the same batches and keys. 5
+    updates with unroll 2 also covers a trip count the unroll does not divide. Only the update loop
+    is compiled, on buffers filled by one train step; it is the same code for every goal mode and
+    render."""
+    gpim, state = _filled(updates_per_step=5)
     outs = []
     for unroll in (1, 2):
-        cfg = tiny_config(goal_render="state", goal_mode=goal_mode, updates_per_step=5, update_unroll=unroll)
-        state = init_state(cfg, env)
-        step = jax.jit(make_train_step(cfg, env))
-        for _ in range(2):
-            state, m = step(state)
-        outs.append((state.mu.params, state.theta.params, state.disc.params, m))
+        learn = jax.jit(GPIM(dataclasses.replace(gpim.config, update_unroll=unroll), gpim.env).learn)
+        mu, theta, disc = state.mu, state.theta, state.disc
+        for i in range(2):
+            mu, theta, disc, m = learn(mu, theta, disc, state.mu_buffer, state.theta_buffer, state.env_steps,
+                                       jax.random.PRNGKey(i))
+        assert m["disc_loss"].shape == (5,)  # one row per update
+        outs.append((mu, theta, disc, m))  # params, targets, optimiser moments, α
     _close(outs[0], outs[1], tol=1e-5)
     # and the updates did change the parameters (the comparison is not of two untouched states)
-    fresh = init_state(tiny_config(goal_render="state", goal_mode=goal_mode), env)
     moved = max(float(np.abs(np.asarray(a) - np.asarray(b)).max())
-                for a, b in zip(jax.tree_util.tree_leaves(fresh.mu.params), jax.tree_util.tree_leaves(outs[0][0])))
+                for a, b in zip(jax.tree_util.tree_leaves(state.mu.params), jax.tree_util.tree_leaves(outs[0][0].params)))
     assert moved > 1e-4
 
 

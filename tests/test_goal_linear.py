@@ -1,7 +1,5 @@
 """sac.goal_linear: actor and critics affine in the goal features (networks.GoalLinear)."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
