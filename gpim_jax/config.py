@@ -286,8 +286,9 @@ class GPIMConfig:
     # start from p_0 in the same env. They show π_θ's critic goals reached, including goals π_θ
     # does not reach itself yet (an exploration gap; colour-shape). Items whose goal the env says
     # is no goal (goal_valid) or that lies in holdout_goals are not used: π_θ's own stay there.
-    # Final goals only (with trajectory goals π_μ's own g_t = Render(s_{t+1}) would be each item's
-    # own next view: every relabelled step on its goal).
+    # Trajectory goals: an item of step t gets g_t = Render(s_{t+1}), its own next view, and g_{t+1}
+    # (stored as "next_goal_view"): π_μ's rollout is then a demonstration that follows its goals
+    # exactly, rewarded as GPIM rewards π_θ (log q_φ(ω|s') − log p(ω) at π_μ's ω).
     theta_mu_share: float = 0.0
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
@@ -353,8 +354,6 @@ class GPIMConfig:
         _check(self.l2_sigma > 0, f"l2_sigma must be > 0, got {self.l2_sigma}")
         _check(0.0 <= self.theta_mu_share < 1.0, f"theta_mu_share must be in [0, 1), got {self.theta_mu_share}")
         if self.theta_mu_share:
-            _check(self.goal_mode == "final",
-                   "theta_mu_share needs goal_mode final (π_μ's items are relabelled with their episode's final view)")
             _check(self.mu_share_items >= 1,
                    f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
                    "rounds to 0 items (use a larger share or 0)")

@@ -269,8 +269,11 @@ class GPIM:
 
     def _mu_item(self):
         item = self._step_item()
-        if self.config.theta_mu_share:  # the view of that π_μ episode's s_T: its goal for π_θ
-            item["final_view"] = jnp.zeros((self.env.view_size,))
+        if self.config.theta_mu_share:
+            if self.trajectory_goals:  # the view of s_{t+2}: the next goal g_{t+1} of π_μ's own episode
+                item["next_goal_view"] = jnp.zeros((self.env.view_size,))
+            else:  # the view of that π_μ episode's s_T: its goal for π_θ
+                item["final_view"] = jnp.zeros((self.env.view_size,))
         return item
 
     def _theta_item(self):
@@ -486,12 +489,18 @@ class GPIM:
         return items
 
     def mu_items(self, traj: Trajectory, skill):
-        """π_μ's replay items; with ``config.theta_mu_share`` each also carries ``final_view``,
-        its episode's last next_view (what g = Render(s_T) is rendered from), broadcast over T."""
+        """π_μ's replay items; with ``config.theta_mu_share`` each also carries what relabels it
+        as a π_θ item of its own episode's goals: ``final_view``, its episode's last next_view
+        (what g = Render(s_T) is rendered from), broadcast over T; or, for trajectory goals,
+        ``next_goal_view``, the next step's next_view (g_{t+1} = Render(s_{t+2}), the last one
+        repeated, as in :meth:`theta_items`). Its goal g_t = Render(s_{t+1}) is its own next_view."""
         items = self._items(traj, skill)
         if self.config.theta_mu_share:
-            final = self.goal_views_from(traj)  # [B, d]: the view g = Render(s_T) is rendered from
-            items["final_view"] = self.flatten(jnp.broadcast_to(final[None], traj.next_view.shape))
+            views = self.goal_views_from(traj)  # [B, d] (final) or [T, B, d] (trajectory)
+            if self.trajectory_goals:
+                items["next_goal_view"] = self.flatten(jnp.concatenate([views[1:], views[-1:]], axis=0))
+            else:
+                items["final_view"] = self.flatten(jnp.broadcast_to(views[None], traj.next_view.shape))
         return items
 
     def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None):
@@ -512,16 +521,25 @@ class GPIM:
     def mu_as_theta(self, theta_b, mu_b):
         """``config.theta_mu_share``: π_θ's sampled batch ``theta_b`` (``batch_size`` items) with
         rows replaced by π_μ's sampled items ``mu_b`` (n items, sampled with n/S per buffer
-        block), relabelled as π_θ items whose goal is their own episode's final view
-        (goal_view = final_view; the skill stays π_μ's, the one that reached it). An item replaces
+        block), relabelled as π_θ items whose goal is their own episode's: its final view
+        (goal_view = final_view), or with trajectory goals g_t = Render(s_{t+1}), its own next view
+        (goal_view = next_view, next_goal_view its episode's next one, goal_obs its next_obs). The
+        skill stays π_μ's, the one that reached it, so π_θ's reward on the row is the GPIM reward
+        π_θ would get had it acted as π_μ did; they are valid off-policy π_θ transitions, since both
+        policies start from p_0 in the same env. An item replaces
         a row only where its goal is allowed (:meth:`allowed_goals`, as in :meth:`hold_out`);
         elsewhere π_θ's own item stays.
         Replaced rows: the first n/S of each of the S blocks of ``theta_b`` (the first n when
         S = 1), so each block's rows come from the same buffer block (and device).
         Returns ``(batch, used bool[n])``."""
-        final = mu_b["final_view"]
-        used = self.allowed_goals(final)
-        relabelled = {k: final if k == "goal_view" else mu_b[k] for k in theta_b}
+        if self.trajectory_goals:  # g_t = Render(s_{t+1}): its own next view, rendered from its next_obs
+            goal = mu_b["next_view"]
+            relabelled = {**mu_b, "goal_view": goal, "goal_obs": mu_b["next_obs"]}
+        else:
+            goal = mu_b["final_view"]
+            relabelled = {**mu_b, "goal_view": goal}
+        used = self.allowed_goals(goal)
+        relabelled = {k: relabelled[k] for k in theta_b}
         s, n = self.num_shards, used.shape[0]
 
         def merge(th, mu):
@@ -642,7 +660,7 @@ class GPIM:
         disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
         tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
         share_m = {}
-        if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own final goal
+        if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own episode's goal
             mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
             tb, used = self.mu_as_theta(tb, mu_b)
             share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}

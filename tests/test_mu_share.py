@@ -1,5 +1,6 @@
 """config.theta_mu_share: rows of π_θ's SAC batch taken from π_μ's replay, relabelled with the
-goal of their own π_μ episode (g = Render(s_T), stored as ``final_view``)."""
+goal of their own π_μ episode (g = Render(s_T), stored as ``final_view``; with trajectory goals
+g_t = Render(s_{t+1}), the item's own next view, and g_{t+1}, stored as ``next_goal_view``)."""
 
 import jax
 import numpy as np
@@ -130,7 +131,6 @@ def test_mu_as_theta_with_two_buffer_blocks_replaces_each_blocks_head(env):
 @pytest.mark.parametrize("kw, match", [
     (dict(theta_mu_share=1.0), "theta_mu_share must be in"),
     (dict(theta_mu_share=-0.1), "theta_mu_share must be in"),
-    (dict(theta_mu_share=0.5, goal_mode="trajectory"), "theta_mu_share needs goal_mode final"),
     (dict(theta_mu_share=0.5, theta_reward="l2_state"), "theta_reward l2_state needs goal_mode trajectory"),
     (dict(theta_mu_share=0.01), "rounds to 0 items"),  # of a batch of 16
     (dict(theta_mu_share=5 / 16, data_shards=2), "theta_mu_share .* not divisible by data_shards 2"),
@@ -149,3 +149,38 @@ def test_train_call_with_mu_share_is_finite_and_uses_mu_items(env, kw):
     state, m = make_train_call(cfg, env)(state)  # 2 train steps of 2 updates
     assert all(np.isfinite(float(v)) for v in m.values()), m
     assert 0.0 < float(m["theta/mu_share_used"]) <= 0.5
+
+
+def test_trajectory_goals_relabel_each_step_with_its_own_next_views():
+    """Trajectory goals: π_μ's item of step t carries g_{t+1}'s view (s_{t+2}'s, the last one
+    repeated); relabelled, its goal is its own next view, its next goal that one, and (for the
+    l2_state baseline) its goal observation its own next_obs."""
+    nav = make_env("nav2d")
+    cfg = tiny_config(goal_render="state", goal_mode="trajectory", theta_mu_share=0.5, updates_per_step=0,
+                      theta_reward="l2_state")
+    gpim = GPIM(cfg, nav)
+    state, _ = jax.jit(make_train_step(cfg, nav))(init_state(cfg, nav))
+    Tn, B = gpim.T, cfg.num_envs
+    data = jax.tree_util.tree_map(lambda x: np.asarray(x)[: B * Tn].reshape((Tn, B) + x.shape[1:]),
+                                  state.mu_buffer.data)
+    assert "final_view" not in data
+    np.testing.assert_array_equal(data["next_goal_view"][:-1], data["next_view"][1:])
+    np.testing.assert_array_equal(data["next_goal_view"][-1], data["next_view"][-1])
+    assert not np.array_equal(data["next_goal_view"], data["next_view"])  # the agents moved: a real check
+    # relabelled rows (the first n = 8 of 16): π_μ's transition, its own views as goals
+    th = jax.tree_util.tree_map(lambda x: np.asarray(x)[:16], state.theta_buffer.data)
+    mu = jax.tree_util.tree_map(lambda x: np.asarray(x)[40:48], state.mu_buffer.data)  # filled slots (80 of them)
+    assert np.abs(mu["next_obs"]).sum() > 0
+    out, used = jax.jit(gpim.mu_as_theta)(th, mu)
+    out = jax.tree_util.tree_map(np.asarray, out)
+    assert set(out) == set(th) and np.asarray(used).all()  # nav2d: every view is a goal
+    np.testing.assert_array_equal(out["goal_view"][:8], mu["next_view"])
+    np.testing.assert_array_equal(out["next_goal_view"][:8], mu["next_goal_view"])
+    np.testing.assert_array_equal(out["goal_obs"][:8], mu["next_obs"])
+    for k in ("obs", "skill", "action", "next_obs", "next_view", "done"):
+        np.testing.assert_array_equal(out[k][:8], mu[k], err_msg=k)
+        np.testing.assert_array_equal(out[k][8:], th[k][8:], err_msg=k)
+    # so the baseline's reward on a relabelled row is its best, 0 (the row is on its goal)
+    r = np.asarray(jax.jit(gpim.theta_batch)(state.disc.params, out).reward)
+    np.testing.assert_array_equal(r[:8], 0.0)
+    assert (r[8:] < 0).all()
