@@ -3,7 +3,7 @@
 One ``train_step(state) -> (state, metrics)``:
 
 1. sample a skill ω ~ p(ω) (uniform over K) for each of the B environments;
-2. Step I: from s_0 ~ p_0, roll π_μ(a|s, ω) for T steps;
+2. Step I: from s_0 ~ p_0, roll π_μ(a|s, ω) for T steps (steps 2–4: :meth:`GPIM.collect`);
 3. render the goals from the states π_μ reached: g = Render(s_T) (``final``) or
    g_t = Render(s_{t+1}) (``trajectory``);
 4. Step II: from a fresh s̃_0 ~ p_0, roll π_θ(a|s̃, g) for T steps;
@@ -11,7 +11,7 @@ One ``train_step(state) -> (state, metrics)``:
    again when a batch is sampled);
 6. ``updates_per_step`` times: a SAC update of π_μ on r = log q_φ(ω|s_{t+1}) − log p(ω), an SGD
    step of q_φ maximising log q_φ(ω|s_{t+1}) on π_μ's data, and a SAC update of π_θ on
-   r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω). Rewards use the current q_φ. With
+   r̃ = log q_φ(ω|s̃_{t+1}) − log p(ω) (:meth:`GPIM.learn`). Rewards use the current q_φ. With
    ``config.theta_mu_share`` some rows of π_θ's batch are π_μ's transitions relabelled with the
    goal of their own episode (:meth:`GPIM.mu_as_theta`).
 
