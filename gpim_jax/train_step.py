@@ -498,7 +498,7 @@ class GPIM:
         if self.config.theta_mu_share:
             views = self.goal_views_from(traj)  # [B, d] (final) or [T, B, d] (trajectory)
             if self.trajectory_goals:
-                items["next_goal_view"] = self.flatten(jnp.concatenate([views[1:], views[-1:]], axis=0))
+                items["next_goal_view"] = self.flatten(next_goal_views(views))
             else:
                 items["final_view"] = self.flatten(jnp.broadcast_to(views[None], traj.next_view.shape))
         return items
@@ -512,8 +512,7 @@ class GPIM:
         T, B = traj.done.shape
         if self.trajectory_goals:
             items["goal_view"] = self.flatten(goal_views)
-            nxt = jnp.concatenate([goal_views[1:], goal_views[-1:]], axis=0)  # g_{t+1}, last repeated
-            items["next_goal_view"] = self.flatten(nxt)
+            items["next_goal_view"] = self.flatten(next_goal_views(goal_views))
         else:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
         return items
@@ -740,6 +739,11 @@ class GPIM:
             pending_skill=pending[1],
         )
         return new_state, metrics
+
+
+def next_goal_views(goal_views):
+    """Trajectory goal views ``[T, B, d]`` -> the next step's, g_{t+1}'s (the last one repeated)."""
+    return jnp.concatenate([goal_views[1:], goal_views[-1:]], axis=0)
 
 
 def stack(a, b):
