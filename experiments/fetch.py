@@ -4,12 +4,15 @@
     python -m experiments.fetch --run-dir RUN [--out DIR]
 
 For each curve of :mod:`experiments.fetch_curves` (spiral and helix, ``[1, 100, 3]`` gripper
-positions inside the reachable workspace) π_θ of the trained run is conditioned on the rendered
+positions, fitted into two boxes around the start: ``workspace``, ±0.3/0.3/0.25 m, and
+``skill``, ±0.6/0.6/0.5 m, about the region π_μ's skills cover; ``fetch_curves`` says why) π_θ of the trained run is conditioned on the rendered
 goals g_0..g_99 and rolled deterministically from the env's initial state. Reported per curve:
 metric II (the trajectory average of ‖s̃_{t+1} − g_t‖ / distance_scale) and the final-step
 distance, beside the same for uniform random actions and for a policy that does not move (the
-gripper stays at its start). Writes ``fetch_curves.json`` and ``fetch_curves.png`` (goal and
-achieved x, y, z against t, and the x-y path) into ``--out`` (default: the run directory).
+gripper stays at its start). Writes ``fetch_curves.json`` (both scales, and how far π_μ's own
+skills reach from the start), ``fetch_curves.png`` (workspace scale) and ``fetch_curves_skill.png``
+(goal and achieved x, y, z against t, and the x-y path) into ``--out`` (default: the run
+directory).
 """
 
 from __future__ import annotations
@@ -22,8 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.fetch_curves import goal_curves
-from experiments.mujoco import random_policy_distance
+from experiments.fetch_curves import SCALES, goal_curves
+from experiments.mujoco import goal_skills, pi_mu_views, random_policy_distance
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.train import load_run
 
@@ -76,23 +79,33 @@ def main(argv=None) -> None:
     out = Path(args.out or args.run_dir)
     out.mkdir(parents=True, exist_ok=True)
     evaluate = make_evaluate(gpim)
-    curves = {name: g for name, (g, _) in goal_curves(env.initial_grip).items()}
-    result = {"run_dir": str(args.run_dir), "env_steps": int(state.env_steps), "curves": {}}
-    achieved = {}
-    for name, g in curves.items():
-        env.validate_goal_views(g, trajectory=True)
-        r = evaluate(state, jnp.asarray(g), jax.random.PRNGKey(args.seed))
-        achieved[name] = np.asarray(r["achieved"])
-        result["curves"][name] = {
-            "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
-            "gpim_final": float(np.asarray(r["final"]).mean()),
-            "random_metric_II": float(random_policy_distance(gpim, g).mean()),
-            "still_metric_II": float(still_distance(env, g, jax.random.PRNGKey(args.seed)).mean()),
-        }
-        print(name, json.dumps(result["curves"][name]), flush=True)
-    result["mean_gpim_metric_II"] = float(np.mean([c["gpim_metric_II"] for c in result["curves"].values()]))
+    skill, key = goal_skills(gpim)
+    offsets = np.abs(pi_mu_views(gpim, state, skill, key) - np.asarray(env.initial_grip)).max(1)  # [50, 3]
+    result = {"run_dir": str(args.run_dir), "env_steps": int(state.env_steps),
+              # how far π_μ's skills go: the median over 50 goal trajectories of the largest |offset| from p_0
+              "pi_mu_reach_median_m": np.median(offsets, 0).round(4).tolist()}
+    print("π_μ's reach from p_0 (median of 50 goal trajectories' largest |offset|, m):", result["pi_mu_reach_median_m"])
+    for scale, key_name, png in (("workspace", "curves", "fetch_curves.png"), ("skill", "curves_skill_scale", "fetch_curves_skill.png")):
+        reach, _ = SCALES[scale]
+        curves = {name: g for name, (g, _) in goal_curves(env.initial_grip, scale).items()}
+        result[key_name] = {}
+        achieved = {}
+        for name, g in curves.items():
+            env.validate_goal_views(g, trajectory=True)
+            r = evaluate(state, jnp.asarray(g), jax.random.PRNGKey(args.seed))
+            achieved[name] = np.asarray(r["achieved"])
+            result[key_name][name] = {
+                "reach_m": reach.tolist(),
+                "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
+                "gpim_final": float(np.asarray(r["final"]).mean()),
+                "random_metric_II": float(random_policy_distance(gpim, g).mean()),
+                "still_metric_II": float(still_distance(env, g, jax.random.PRNGKey(args.seed)).mean()),
+            }
+            print(scale, name, json.dumps(result[key_name][name]), flush=True)
+        result["mean_gpim_metric_II" + ("" if scale == "workspace" else "_skill_scale")] = float(
+            np.mean([c["gpim_metric_II"] for c in result[key_name].values()]))
+        plot(out / png, curves, achieved)
     (out / "fetch_curves.json").write_text(json.dumps(result, indent=2))
-    plot(out / "fetch_curves.png", curves, achieved)
     print(json.dumps(result))
 
 

@@ -16,6 +16,15 @@ p_0 = ``Fetch().initial_grip`` (1.342, 0.749, 0.573) and keeps its shape (one is
 no rotation). s is the largest factor that keeps the whole curve inside the *comfortable*
 workspace, the box p_0 ± :data:`REACH` (0.3 m in x and y, 0.25 m in z: about what uniformly
 random actions reach in 100 steps, well inside the env's view box), capped at :data:`MAX_SCALE`.
+
+A second, *skill-scale* pair (:data:`SKILL_REACH`, 0.6 m in x and y, 0.5 m in z) fits the same
+curves into a box about as wide as the region π_μ's skills cover in 100 steps: in the K = 64 CPU
+runs the median over 50 of π_μ's goal trajectories of the largest offset from p_0 is 0.53, 0.81
+and 0.58 m in x, y and z (``python -m experiments.fetch`` prints it for the run it scores). The
+0.3 m curves lie inside a single skill's region of q_φ, so the reward cannot tell their points
+apart; the skill-scale ones span a few regions. Both are also kept inside where constant actions
+take the grip (:data:`REACHABLE_LOW` / :data:`REACHABLE_HIGH`), which caps the helix's length at
+the far x end. ``--reach`` picks the box for the files.
 """
 
 from __future__ import annotations
@@ -28,7 +37,15 @@ import numpy as np
 T = 100
 T_MAX = 10.0
 REACH = np.array([0.3, 0.3, 0.25], np.float32)
+SKILL_REACH = np.array([0.6, 0.6, 0.5], np.float32)
 MAX_SCALE = 1.0
+# the skill-scale box may stretch the raw curves (the spiral's raw extent is ~0.2 units)
+SKILL_MAX_SCALE = 10.0
+SCALES = {"workspace": (REACH, MAX_SCALE), "skill": (SKILL_REACH, SKILL_MAX_SCALE)}
+# where constant actions take the grip in 100 steps (envs/fetch.py's docstring; its view box adds
+# 5 cm on each side): the skill-scale curves also stay inside it (the helix would pass x = 1.75)
+REACHABLE_LOW = np.array([0.15, -0.28, -0.17])
+REACHABLE_HIGH = np.array([1.75, 1.77, 1.40])
 
 
 def raw_curves(T: int = T, t_max: float = T_MAX) -> dict:
@@ -38,21 +55,29 @@ def raw_curves(T: int = T, t_max: float = T_MAX) -> dict:
     return {"spiral": spiral, "helix": helix}
 
 
-def fit(curve: np.ndarray, start: np.ndarray, reach: np.ndarray = REACH, max_scale: float = MAX_SCALE):
-    """``start + s·(curve − curve[0])`` with the largest s ≤ max_scale inside start ± reach."""
+def fit(curve: np.ndarray, start: np.ndarray, reach: np.ndarray = REACH, max_scale: float = MAX_SCALE,
+        low=None, high=None):
+    """``start + s·(curve − curve[0])`` with the largest s ≤ max_scale inside start ± reach and,
+    where given, inside the box [low, high]."""
     rel = curve - curve[0]
+    room_up = np.asarray(reach, np.float64) if high is None else np.minimum(reach, np.asarray(high) - start)
+    room_down = np.asarray(reach, np.float64) if low is None else np.minimum(reach, start - np.asarray(low))
+    room = np.where(rel > 0, room_up, room_down)
     with np.errstate(divide="ignore"):
-        lim = np.where(np.abs(rel) > 0, reach / np.maximum(np.abs(rel), 1e-12), np.inf)
+        lim = np.where(np.abs(rel) > 0, room / np.maximum(np.abs(rel), 1e-12), np.inf)
     s = float(min(max_scale, lim.min()))
     return (start + s * rel).astype(np.float32), s
 
 
-def goal_curves(start) -> dict:
-    """name -> ([1, T, 3] float32 goal views, scale factor)."""
+def goal_curves(start, scale: str = "workspace") -> dict:
+    """name -> ([1, T, 3] float32 goal views, scale factor), in the box of ``SCALES[scale]``."""
+    if scale not in SCALES:
+        raise ValueError(f"unknown curve scale {scale!r}; choose one of {sorted(SCALES)}")
+    reach, max_scale = SCALES[scale]
     start = np.asarray(start, np.float64)
     out = {}
     for name, c in raw_curves().items():
-        g, s = fit(c, start)
+        g, s = fit(c, start, reach, max_scale, REACHABLE_LOW, REACHABLE_HIGH)
         out[name] = (g[None], s)
     return out
 
@@ -60,12 +85,14 @@ def goal_curves(start) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/fetch_curves")
+    ap.add_argument("--reach", choices=sorted(SCALES), default="workspace",
+                    help="the box the curves are fitted into: workspace (p_0 ± 0.3/0.3/0.25 m) or skill (± 0.6/0.6/0.5 m)")
     args = ap.parse_args(argv)
     from envs.fetch import Fetch
 
     env = Fetch()
     os.makedirs(args.out, exist_ok=True)
-    for name, (g, s) in goal_curves(env.initial_grip).items():
+    for name, (g, s) in goal_curves(env.initial_grip, args.reach).items():
         env.validate_goal_views(g, trajectory=True)
         path = os.path.join(args.out, f"{name}.npy")
         np.save(path, g)

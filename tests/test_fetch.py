@@ -120,10 +120,12 @@ def test_image_render_peaks_and_determinism(env):
     np.testing.assert_array_equal(np.asarray(env.render_goal(p, "state")), np.asarray(p))
 
 
-def test_curve_files_inside_the_view_box(env, tmp_path):
+@pytest.mark.parametrize("scale", ["workspace", "skill"])
+def test_curve_files_inside_the_view_box(env, tmp_path, scale):
     from experiments import fetch_curves
 
-    fetch_curves.main(["--out", str(tmp_path)])
+    fetch_curves.main(["--out", str(tmp_path), "--reach", scale])
+    reach = fetch_curves.SCALES[scale][0]
     low, high = np.asarray(env.view_low), np.asarray(env.view_high)
     for name in ("spiral", "helix"):
         g = np.load(tmp_path / f"{name}.npy")
@@ -131,9 +133,28 @@ def test_curve_files_inside_the_view_box(env, tmp_path):
         assert np.all(g >= low) and np.all(g <= high)
         env.validate_goal_views(g, trajectory=True)
         np.testing.assert_allclose(g[0, 0], env.initial_grip, atol=1e-6)  # starts at the gripper
-        assert np.all(np.abs(g[0] - env.initial_grip) <= fetch_curves.REACH + 1e-6)
+        assert np.all(np.abs(g[0] - env.initial_grip) <= reach + 1e-6)
+        assert np.all(g[0] >= fetch_curves.REACHABLE_LOW - 1e-6) and np.all(g[0] <= fetch_curves.REACHABLE_HIGH + 1e-6)
     # the helix is the raw curve scaled by one isotropic factor
     raw = fetch_curves.raw_curves()["helix"]
     g = np.load(tmp_path / "helix.npy")[0]
     s = (g[-1, 0] - g[0, 0]) / (raw[-1, 0] - raw[0, 0])
     np.testing.assert_allclose(g - g[0], s * (raw - raw[0]), atol=1e-5)
+    # the largest such factor: one axis touches its bound (the reach, or the reachable box's edge)
+    room_up = np.minimum(reach, fetch_curves.REACHABLE_HIGH - env.initial_grip)
+    room_down = np.minimum(reach, env.initial_grip - fetch_curves.REACHABLE_LOW)
+    rel = g - g[0]
+    used = np.max(np.maximum(rel.max(0) / room_up, -rel.min(0) / room_down))
+    np.testing.assert_allclose(used, 1.0, atol=1e-4)
+
+
+def test_skill_scale_curves_are_larger_than_workspace_ones(env):
+    from experiments import fetch_curves
+
+    small = fetch_curves.goal_curves(env.initial_grip, "workspace")
+    big = fetch_curves.goal_curves(env.initial_grip, "skill")
+    for name in ("spiral", "helix"):
+        assert big[name][1] > small[name][1]
+        np.testing.assert_allclose(big[name][0][0, 0], small[name][0][0, 0])  # same start
+    with pytest.raises(ValueError, match="unknown curve scale"):
+        fetch_curves.goal_curves(env.initial_grip, "huge")
