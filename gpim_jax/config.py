@@ -290,6 +290,14 @@ class GPIMConfig:
     # (stored as "next_goal_view"): π_μ's rollout is then a demonstration that follows its goals
     # exactly, rewarded as GPIM rewards π_θ (log q_φ(ω|s') − log p(ω) at π_μ's ω).
     theta_mu_share: float = 0.0
+    # Hindsight goals for π_θ (trajectory goals only): a fraction of π_θ's batch rows, the last
+    # ones (disjoint from theta_mu_share's), are π_θ's own transitions relabelled with the goals
+    # its own rollout renders: g_t = Render(s̃_{t+1}), its own next view, g_{t+1} = Render(s̃_{t+2})
+    # (stored as "own_next_goal_view"), and ω̂ = argmax_ω q_φ(ω|s̃_{t+1}) as the skill, so the GPIM
+    # reward on the row is log q_φ(ω̂|s̃_{t+1}) − log p(ω). The reward still comes from q_φ alone;
+    # the goals are wherever π_θ went, not only where π_μ's K skills go, which shows π_θ's critic
+    # how to reach goals between and beside the skills' (user goals like the Fetch curves).
+    theta_hindsight: float = 0.0
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     # Iterations of the update loop per loop trip (``lax.scan(unroll=...)``); same results, a
@@ -357,6 +365,16 @@ class GPIMConfig:
             _check(self.mu_share_items >= 1,
                    f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
                    "rounds to 0 items (use a larger share or 0)")
+        _check(0.0 <= self.theta_hindsight < 1.0, f"theta_hindsight must be in [0, 1), got {self.theta_hindsight}")
+        if self.theta_hindsight:
+            _check(self.goal_mode == "trajectory",
+                   f"theta_hindsight needs goal_mode trajectory (got {self.goal_mode!r})")
+            _check(self.hindsight_items >= 1,
+                   f"theta_hindsight {self.theta_hindsight} of sac.batch_size {self.sac.batch_size} "
+                   "rounds to 0 items (use a larger fraction or 0)")
+            _check(self.mu_share_items + self.hindsight_items <= self.sac.batch_size,
+                   f"theta_mu_share {self.theta_mu_share} + theta_hindsight {self.theta_hindsight} "
+                   "exceed π_θ's batch (their rows are disjoint)")
         _check(
             self.theta_reward != "l2_state" or (self.goal_mode == "trajectory" and not self.overlap_rollouts),
             "theta_reward l2_state needs goal_mode trajectory and overlap_rollouts off "
@@ -400,6 +418,14 @@ class GPIMConfig:
         _check(self.mu_share_items % shards == 0,
                f"theta_mu_share {self.theta_mu_share} x sac.batch_size {self.sac.batch_size} = "
                f"{self.mu_share_items} π_μ items is not divisible by {name}")
+        _check(self.hindsight_items % shards == 0,
+               f"theta_hindsight {self.theta_hindsight} x sac.batch_size {self.sac.batch_size} = "
+               f"{self.hindsight_items} relabelled items is not divisible by {name}")
+
+    @property
+    def hindsight_items(self) -> int:
+        """round(theta_hindsight · sac.batch_size): π_θ batch rows relabelled with π_θ's own goals."""
+        return int(round(self.theta_hindsight * self.sac.batch_size))
 
     @property
     def mu_share_items(self) -> int:

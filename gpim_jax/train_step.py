@@ -283,6 +283,8 @@ class GPIM:
             item["next_goal_view"] = jnp.zeros((self.env.view_size,))
         if self.config.theta_reward == "l2_state":  # the observation g_t was rendered from
             item["goal_obs"] = jnp.zeros((self.env.observation_size,))
+        if self.config.theta_hindsight:  # the view of s̃_{t+2}: g_{t+1} of π_θ's own rollout
+            item["own_next_goal_view"] = jnp.zeros((self.env.view_size,))
         return item
 
     # -- init -----------------------------------------------------------------------------
@@ -515,6 +517,8 @@ class GPIM:
             items["next_goal_view"] = self.flatten(next_goal_views(goal_views))
         else:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
+        if self.config.theta_hindsight:
+            items["own_next_goal_view"] = self.flatten(next_goal_views(traj.next_view))
         return items
 
     def mu_as_theta(self, theta_b, mu_b):
@@ -533,7 +537,8 @@ class GPIM:
         Returns ``(batch, used bool[n])``."""
         if self.trajectory_goals:  # g_t = Render(s_{t+1}): its own next view, rendered from its next_obs
             goal = mu_b["next_view"]
-            relabelled = {**mu_b, "goal_view": goal, "goal_obs": mu_b["next_obs"]}
+            relabelled = {**mu_b, "goal_view": goal, "goal_obs": mu_b["next_obs"],
+                          "own_next_goal_view": mu_b["next_goal_view"]}  # (for theta_hindsight's field)
         else:
             goal = mu_b["final_view"]
             relabelled = {**mu_b, "goal_view": goal}
@@ -549,6 +554,29 @@ class GPIM:
             return blocks.reshape(th.shape)
 
         return {k: merge(theta_b[k], relabelled[k]) for k in theta_b}, used
+
+    def hindsight(self, disc_params, theta_b):
+        """``config.theta_hindsight``: π_θ's sampled batch with its last n/S rows of each of the
+        S blocks relabelled with the goals of π_θ's own rollout: g_t = Render(s̃_{t+1}), its own
+        next view (goal_view = next_view, next_goal_view = own_next_goal_view, goal_obs =
+        next_obs), and as skill ω̂ = argmax_ω q_φ(ω|s̃_{t+1}), the skill q_φ says drew that view.
+        Rows whose new goal is not allowed (:meth:`allowed_goals`) keep their own goal. Returns
+        ``(batch, used bool[batch_size])``: which rows were relabelled."""
+        view = theta_b["next_view"]
+        skill = jnp.argmax(self.disc.log_probs(disc_params, self.disc_view(view, theta_b.get("t"))), -1)
+        relabelled = {**theta_b, "goal_view": view, "next_goal_view": theta_b["own_next_goal_view"],
+                      "skill": skill.astype(theta_b["skill"].dtype)}
+        if "goal_obs" in theta_b:
+            relabelled["goal_obs"] = theta_b["next_obs"]
+        s, n, rows = self.num_shards, self.config.hindsight_items, view.shape[0]
+        tail = (jnp.arange(rows) % (rows // s)) >= rows // s - n // s  # the last n/S rows of each block
+        used = tail & self.allowed_goals(view)
+
+        def merge(th, new):
+            return jnp.where(used.reshape((rows,) + (1,) * (th.ndim - 1)), new.astype(th.dtype), th)
+
+        out = {k: merge(theta_b[k], relabelled[k]) for k in theta_b}
+        return out, used
 
     def goalless_on(self, env_steps, skill):
         """Whether ``disc.goalless_log_q`` scores skill ω's views at no goal yet (shaped like
@@ -663,6 +691,9 @@ class GPIM:
             mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
             tb, used = self.mu_as_theta(tb, mu_b)
             share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
+        if cfg.theta_hindsight:  # the last rows: π_θ's own items, relabelled with its own rollout's goals
+            tb, used = self.hindsight(disc.params, tb)
+            share_m["theta/hindsight_used"] = used.sum() / cfg.sac.batch_size
         theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
         # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
         if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
