@@ -298,6 +298,12 @@ class GPIMConfig:
     # the goals are wherever π_θ went, not only where π_μ's K skills go, which shows π_θ's critic
     # how to reach goals between and beside the skills' (user goals like the Fetch curves).
     theta_hindsight: float = 0.0
+    # theta_hindsight's goals: 0 (default) as above; k >= 1: HER's "future" goals, held fixed, the
+    # view of s̃_{t+1+j} of π_θ's own episode, j uniform in 0..k-1 (clipped at T), as g_t and
+    # g_{t+1}, and ω̂ = argmax_ω q_φ(ω|that view) as the skill. The row's reward
+    # log q_φ(ω̂|s̃_{t+1}) − log p(ω) then depends on the goal: high where s̃_{t+1} lies in the
+    # goal's skill region. (With disc.time_input, ω̂ reads the goal's view at the row's step.)
+    theta_hindsight_horizon: int = 0
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     # Iterations of the update loop per loop trip (``lax.scan(unroll=...)``); same results, a
@@ -366,6 +372,10 @@ class GPIMConfig:
                    f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
                    "rounds to 0 items (use a larger share or 0)")
         _check(0.0 <= self.theta_hindsight < 1.0, f"theta_hindsight must be in [0, 1), got {self.theta_hindsight}")
+        _check(self.theta_hindsight_horizon >= 0,
+               f"theta_hindsight_horizon must be >= 0, got {self.theta_hindsight_horizon}")
+        _check(not self.theta_hindsight_horizon or self.theta_hindsight,
+               "theta_hindsight_horizon needs theta_hindsight > 0")
         if self.theta_hindsight:
             _check(self.goal_mode == "trajectory",
                    f"theta_hindsight needs goal_mode trajectory (got {self.goal_mode!r})")

@@ -283,7 +283,8 @@ class GPIM:
             item["next_goal_view"] = jnp.zeros((self.env.view_size,))
         if self.config.theta_reward == "l2_state":  # the observation g_t was rendered from
             item["goal_obs"] = jnp.zeros((self.env.observation_size,))
-        if self.config.theta_hindsight:  # the view of s̃_{t+2}: g_{t+1} of π_θ's own rollout
+        if self.config.theta_hindsight:  # the view of s̃_{t+2} (g_{t+1} of π_θ's own rollout), or
+            # with theta_hindsight_horizon that of a later s̃_{t+1+j} of the same episode
             item["own_next_goal_view"] = jnp.zeros((self.env.view_size,))
         return item
 
@@ -505,9 +506,10 @@ class GPIM:
                 items["final_view"] = self.flatten(jnp.broadcast_to(views[None], traj.next_view.shape))
         return items
 
-    def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None):
+    def theta_items(self, traj: Trajectory, skill, goal_views, goal_obs=None, key=None):
         """π_θ's replay items; ``goal_obs [T, B, o]``: the observations the goals were rendered
-        from (π_μ's s_{t+1}; stored for ``theta_reward="l2_state"`` only)."""
+        from (π_μ's s_{t+1}; stored for ``theta_reward="l2_state"`` only); ``key`` draws the
+        offsets j of ``theta_hindsight_horizon``."""
         items = self._items(traj, skill)
         if self.config.theta_reward == "l2_state":
             items["goal_obs"] = self.flatten(goal_obs)
@@ -517,7 +519,12 @@ class GPIM:
             items["next_goal_view"] = self.flatten(next_goal_views(goal_views))
         else:
             items["goal_view"] = self.flatten(jnp.broadcast_to(goal_views[None], (T,) + goal_views.shape))
-        if self.config.theta_hindsight:
+        k = self.config.theta_hindsight_horizon
+        if self.config.theta_hindsight and k:  # s̃_{t+1+j}'s view, j ~ U{0..k-1}, clipped at T
+            j = jax.random.randint(key, (T, B), 0, k)
+            at = jnp.minimum(jnp.arange(T)[:, None] + j, T - 1)
+            items["own_next_goal_view"] = self.flatten(jnp.take_along_axis(traj.next_view, at[..., None], axis=0))
+        elif self.config.theta_hindsight:
             items["own_next_goal_view"] = self.flatten(next_goal_views(traj.next_view))
         return items
 
@@ -560,13 +567,18 @@ class GPIM:
         S blocks relabelled with the goals of π_θ's own rollout: g_t = Render(s̃_{t+1}), its own
         next view (goal_view = next_view, next_goal_view = own_next_goal_view, goal_obs =
         next_obs), and as skill ω̂ = argmax_ω q_φ(ω|s̃_{t+1}), the skill q_φ says drew that view.
+        With ``theta_hindsight_horizon`` the goal is the stored later view, as g_t and g_{t+1},
+        and ω̂ q_φ's skill for it.
         Rows whose new goal is not allowed (:meth:`allowed_goals`) keep their own goal. Returns
         ``(batch, used bool[batch_size])``: which rows were relabelled."""
-        view = theta_b["next_view"]
+        if self.config.theta_hindsight_horizon:  # a later view of the episode, held as g_t and g_{t+1}
+            view = next_view = theta_b["own_next_goal_view"]
+        else:
+            view, next_view = theta_b["next_view"], theta_b["own_next_goal_view"]
         skill = jnp.argmax(self.disc.log_probs(disc_params, self.disc_view(view, theta_b.get("t"))), -1)
-        relabelled = {**theta_b, "goal_view": view, "next_goal_view": theta_b["own_next_goal_view"],
+        relabelled = {**theta_b, "goal_view": view, "next_goal_view": next_view,
                       "skill": skill.astype(theta_b["skill"].dtype)}
-        if "goal_obs" in theta_b:
+        if "goal_obs" in theta_b:  # (the later observation is not stored: l2_state gets the next one)
             relabelled["goal_obs"] = theta_b["next_obs"]
         s, n, rows = self.num_shards, self.config.hindsight_items, view.shape[0]
         tail = (jnp.arange(rows) % (rows // s)) >= rows // s - n // s  # the last n/S rows of each block
@@ -736,7 +748,8 @@ class GPIM:
         # (trajectory goals: g_t = Render(s_{t+1}), rendered from π_μ's next_obs at t)
         goal_obs = mu_traj.next_obs if self.trajectory_goals else None
         theta_buffer = buffer_add(state.theta_buffer,
-                                  self.theta_items(theta_traj, theta_skill, theta_views, goal_obs))
+                                  self.theta_items(theta_traj, theta_skill, theta_views, goal_obs,
+                                                   jax.random.fold_in(k_theta, 2)))
 
         # Step III: q_φ, π_μ and π_θ learn from their replay buffers
         mu, theta, disc, upd_m = self.learn(state.mu, state.theta, state.disc, mu_buffer, theta_buffer,

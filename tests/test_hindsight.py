@@ -80,13 +80,40 @@ def test_gpim_reward_on_a_relabelled_row_is_its_largest_over_skills(nav):
     assert (per_skill.max(-1) > per_skill.min(-1)).all()  # q_φ tells the skills apart: a real check
 
 
-def test_train_call_with_hindsight_is_finite_and_relabels(nav):
-    cfg = _cfg(theta_mu_share=0.25, disc=DiscConfig(time_input=True))
+@pytest.mark.parametrize("horizon", [0, 4])
+def test_train_call_with_hindsight_is_finite_and_relabels(nav, horizon):
+    cfg = _cfg(theta_mu_share=0.25, disc=DiscConfig(time_input=True), theta_hindsight_horizon=horizon)
     state = init_state(cfg, nav)
     state, m = make_train_call(cfg, nav)(state)
     assert all(np.isfinite(float(v)) for v in m.values()), m
     np.testing.assert_allclose(float(m["theta/hindsight_used"]), 0.5)
     assert 0.0 < float(m["theta/mu_share_used"]) <= 0.25
+
+
+def test_horizon_goals_are_later_views_of_the_same_episode_held_fixed(nav):
+    k = 5
+    cfg = _cfg(updates_per_step=0, theta_hindsight_horizon=k)
+    gpim, state, th = _filled(cfg, nav)
+    Tn, B = gpim.T, cfg.num_envs
+    data = jax.tree_util.tree_map(lambda x: np.asarray(x)[: B * Tn].reshape((Tn, B) + x.shape[1:]),
+                                  state.theta_buffer.data)
+    offsets = np.full((Tn, B), -1)
+    for t in range(Tn):
+        for b in range(B):
+            for j in range(k):  # which later view of env b's episode it is (views differ: the agents move)
+                if np.array_equal(data["own_next_goal_view"][t, b], data["next_view"][min(t + j, Tn - 1), b]):
+                    offsets[t, b] = j
+                    break
+    assert (offsets >= 0).all()  # each is s̃_{t+1+j}'s view with j < k (clipped at T)
+    assert len(np.unique(offsets[: Tn - k])) == k  # and the offsets vary (j ~ U{0..k-1})
+    out, used = jax.jit(gpim.hindsight)(state.disc.params, th)
+    out = jax.tree_util.tree_map(np.asarray, out)
+    np.testing.assert_array_equal(out["goal_view"][8:], th["own_next_goal_view"][8:])
+    np.testing.assert_array_equal(out["next_goal_view"][8:], th["own_next_goal_view"][8:])  # held fixed
+    logq = np.asarray(gpim.disc.log_probs(state.disc.params, gpim.disc_view(th["own_next_goal_view"][8:], None)))
+    np.testing.assert_array_equal(out["skill"][8:], logq.argmax(-1))
+    for key in th:
+        np.testing.assert_array_equal(out[key][:8], th[key][:8], err_msg=key)
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -95,6 +122,8 @@ def test_train_call_with_hindsight_is_finite_and_relabels(nav):
     (dict(theta_hindsight=0.01), "theta_hindsight .* rounds to 0 items"),
     (dict(theta_hindsight=0.75, theta_mu_share=0.5), "exceed π_θ's batch"),
     (dict(theta_hindsight=5 / 16, data_shards=2), "theta_hindsight .* not divisible by data_shards 2"),
+    (dict(theta_hindsight_horizon=-1), "theta_hindsight_horizon must be >= 0"),
+    (dict(theta_hindsight=0.0, theta_hindsight_horizon=4), "theta_hindsight_horizon needs theta_hindsight"),
 ])
 def test_config_errors_name_the_field(kw, match):
     with pytest.raises(ConfigError, match=match):
