@@ -19,10 +19,10 @@ random actions reach in 100 steps, well inside the env's view box), capped at :d
 
 A second, *skill-scale* pair (:data:`SKILL_REACH`, 0.6 m in x and y, 0.5 m in z) fits the same
 curves into a box about as wide as the region π_μ's skills cover in 100 steps: in the K = 64 CPU
-runs the median over 50 of π_μ's goal trajectories of the largest offset from p_0 is 0.53, 0.81
-and 0.58 m in x, y and z (``python -m experiments.fetch`` prints it for the run it scores). The
-0.3 m curves lie inside a single skill's region of q_φ, so the reward cannot tell their points
-apart; the skill-scale ones span a few regions. Both are also kept inside where constant actions
+runs of sessions 32–33 the median over 50 of π_μ's goal trajectories of the largest offset from
+p_0 is 0.34–0.53, 0.61–0.81 and 0.56–0.70 m in x, y and z (``python -m experiments.fetch``
+prints it for the run it scores). So the workspace-scale curves are smaller than most goal
+trajectories π_θ trains on, and the skill-scale ones about their size. Both are also kept inside where constant actions
 take the grip (:data:`REACHABLE_LOW` / :data:`REACHABLE_HIGH`), which caps the helix's length at
 the far x end. ``--reach`` picks the box for the files.
 """

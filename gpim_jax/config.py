@@ -294,9 +294,10 @@ class GPIMConfig:
     # ones (disjoint from theta_mu_share's), are π_θ's own transitions relabelled with the goals
     # its own rollout renders: g_t = Render(s̃_{t+1}), its own next view, g_{t+1} = Render(s̃_{t+2})
     # (stored as "own_next_goal_view"), and ω̂ = argmax_ω q_φ(ω|s̃_{t+1}) as the skill, so the GPIM
-    # reward on the row is log q_φ(ω̂|s̃_{t+1}) − log p(ω). The reward still comes from q_φ alone;
-    # the goals are wherever π_θ went, not only where π_μ's K skills go, which shows π_θ's critic
-    # how to reach goals between and beside the skills' (user goals like the Fetch curves).
+    # reward on the row is log q_φ(ω̂|s̃_{t+1}) − log p(ω) = max_ω log q_φ(ω|s̃_{t+1}) − log p(ω).
+    # The reward still comes from q_φ alone, but on these rows it is a function of s̃_{t+1} alone
+    # (every row is on its goal): what they add is goal-action pairs wherever π_θ went, not only
+    # where π_μ's K skills go. theta_hindsight_horizon makes the reward depend on the goal.
     theta_hindsight: float = 0.0
     # theta_hindsight's goals: 0 (default) as above; k >= 1: HER's "future" goals, held fixed, the
     # view of s̃_{t+1+j} of π_θ's own episode, j uniform in 0..k-1 (clipped at T), as g_t and
