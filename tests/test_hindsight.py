@@ -23,6 +23,13 @@ def _cfg(**kw):
     return tiny_config(**base)
 
 
+@pytest.fixture(scope="module")
+def filled(nav):
+    """The default hindsight config (H = 0.5, no updates), filled by one train step."""
+    cfg = _cfg(updates_per_step=0)
+    return (cfg,) + _filled(cfg, nav)
+
+
 def _filled(cfg, env):
     """GPIM, its state after one train step without updates, π_θ's first 16 buffer rows."""
     gpim = GPIM(cfg, env)
@@ -31,9 +38,8 @@ def _filled(cfg, env):
     return gpim, state, th
 
 
-def test_theta_items_carry_their_own_next_goal_view(nav):
-    cfg = _cfg(updates_per_step=0)
-    gpim, state, _ = _filled(cfg, nav)
+def test_theta_items_carry_their_own_next_goal_view(nav, filled):
+    cfg, gpim, state, _ = filled
     Tn, B = gpim.T, cfg.num_envs
     data = jax.tree_util.tree_map(lambda x: np.asarray(x)[: B * Tn].reshape((Tn, B) + x.shape[1:]),
                                   state.theta_buffer.data)
@@ -69,9 +75,9 @@ def test_relabelled_rows_are_on_their_goal_and_paid_the_best_skill(nav):
     assert (r[:8] < 0).all()
 
 
-def test_gpim_reward_on_a_relabelled_row_is_its_largest_over_skills(nav):
-    cfg = _cfg(updates_per_step=0, num_skills=4)
-    gpim, state, th = _filled(cfg, nav)
+def test_gpim_reward_on_a_relabelled_row_is_its_largest_over_skills(filled):
+    cfg, gpim, state, th = filled
+    assert cfg.num_skills == 4
     out, _ = jax.jit(gpim.hindsight)(state.disc.params, th)
     r = np.asarray(jax.jit(gpim.theta_batch)(state.disc.params, out).reward)[8:]
     per_skill = np.stack([np.asarray(gpim.theta_batch(state.disc.params, {**out, "skill": np.full(16, w, np.int32)}).reward)[8:]
@@ -80,9 +86,9 @@ def test_gpim_reward_on_a_relabelled_row_is_its_largest_over_skills(nav):
     assert (per_skill.max(-1) > per_skill.min(-1)).all()  # q_φ tells the skills apart: a real check
 
 
-@pytest.mark.parametrize("horizon", [0, 4])
-def test_train_call_with_hindsight_is_finite_and_relabels(nav, horizon):
-    cfg = _cfg(theta_mu_share=0.25, disc=DiscConfig(time_input=True), theta_hindsight_horizon=horizon)
+def test_train_call_with_hindsight_is_finite_and_relabels(nav):
+    # (horizon 0's relabel is checked above through GPIM.hindsight; this runs the learn loop with it)
+    cfg = _cfg(theta_mu_share=0.25, disc=DiscConfig(time_input=True), theta_hindsight_horizon=4)
     state = init_state(cfg, nav)
     state, m = make_train_call(cfg, nav)(state)
     assert all(np.isfinite(float(v)) for v in m.values()), m
