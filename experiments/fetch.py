@@ -5,8 +5,9 @@
 
 For each curve of :mod:`experiments.fetch_curves` (spiral and helix, ``[1, 100, 3]`` gripper
 positions, fitted into two boxes around the start: ``workspace``, ±0.3/0.3/0.25 m, and
-``skill``, ±0.6/0.6/0.5 m, about the region π_μ's skills cover; ``fetch_curves`` says why) π_θ of the trained run is conditioned on the rendered
-goals g_0..g_99 and rolled deterministically from the env's initial state. Reported per curve:
+``skill``, ±0.6/0.6/0.5 m, about the region π_μ's skills cover; ``fetch_curves`` says why) π_θ
+of the trained run is conditioned on the rendered goals g_0..g_99 and rolled deterministically
+from the env's initial state. Reported per curve (with the median step of the goal curve):
 metric II (the trajectory average of ‖s̃_{t+1} − g_t‖ / distance_scale) and the final-step
 distance, beside the same for uniform random actions and for a policy that does not move (the
 gripper stays at its start). Writes ``fetch_curves.json`` (both scales, and how far π_μ's own
@@ -36,6 +37,11 @@ def still_distance(env, goals: np.ndarray, key) -> np.ndarray:
     s0 = jax.vmap(env.reset)(jax.random.split(key, goals.shape[0]))
     start = np.asarray(jax.vmap(env.goal_view)(s0))[:, None]  # [N, 1, 3]
     return np.asarray(env.goal_distance(jnp.asarray(start), jnp.asarray(goals)).mean(-1))
+
+
+def median_steps(views: np.ndarray) -> np.ndarray:
+    """``[n, T, 3]`` trajectories -> ``[n]``: each one's median step length ‖v_{t+1} − v_t‖."""
+    return np.median(np.linalg.norm(np.diff(np.asarray(views), axis=1), axis=-1), axis=1)
 
 
 def plot(path: Path, curves: dict, achieved: dict) -> None:
@@ -80,11 +86,15 @@ def main(argv=None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     evaluate = make_evaluate(gpim)
     skill, key = goal_skills(gpim)
-    offsets = np.abs(pi_mu_views(gpim, state, skill, key) - np.asarray(env.initial_grip)).max(1)  # [50, 3]
+    mu_views = pi_mu_views(gpim, state, skill, key)  # [50, T, 3]
+    offsets = np.abs(mu_views - np.asarray(env.initial_grip)).max(1)  # [50, 3]
     result = {"run_dir": str(args.run_dir), "env_steps": int(state.env_steps),
               # how far π_μ's skills go: the median over 50 goal trajectories of the largest |offset| from p_0
-              "pi_mu_reach_median_m": np.median(offsets, 0).round(4).tolist()}
-    print("π_μ's reach from p_0 (median of 50 goal trajectories' largest |offset|, m):", result["pi_mu_reach_median_m"])
+              "pi_mu_reach_median_m": np.median(offsets, 0).round(4).tolist(),
+              # and how fast: the median length of one step of those goal trajectories
+              "pi_mu_median_step_m": round(float(np.median(median_steps(mu_views))), 4)}
+    print("π_μ's reach from p_0 (median of 50 goal trajectories' largest |offset|, m):",
+          result["pi_mu_reach_median_m"], "; median step (m):", result["pi_mu_median_step_m"])
     for scale, key_name, png in (("workspace", "curves", "fetch_curves.png"), ("skill", "curves_skill_scale", "fetch_curves_skill.png")):
         reach, _ = SCALES[scale]
         curves = {name: g for name, (g, _) in goal_curves(env.initial_grip, scale).items()}
@@ -96,6 +106,7 @@ def main(argv=None) -> None:
             achieved[name] = np.asarray(r["achieved"])
             result[key_name][name] = {
                 "reach_m": reach.tolist(),
+                "goal_median_step_m": round(float(median_steps(g)[0]), 4),
                 "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
                 "gpim_final": float(np.asarray(r["final"]).mean()),
                 "random_metric_II": float(random_policy_distance(gpim, g).mean()),

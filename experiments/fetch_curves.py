@@ -34,6 +34,8 @@ import os
 
 import numpy as np
 
+from envs.fetch import VIEW_HIGH, VIEW_LOW
+
 T = 100
 T_MAX = 10.0
 REACH = np.array([0.3, 0.3, 0.25], np.float32)
@@ -42,10 +44,11 @@ MAX_SCALE = 1.0
 # the skill-scale box may stretch the raw curves (the spiral's raw extent is ~0.2 units)
 SKILL_MAX_SCALE = 10.0
 SCALES = {"workspace": (REACH, MAX_SCALE), "skill": (SKILL_REACH, SKILL_MAX_SCALE)}
-# where constant actions take the grip in 100 steps (envs/fetch.py's docstring; its view box adds
-# 5 cm on each side): the skill-scale curves also stay inside it (the helix would pass x = 1.75)
-REACHABLE_LOW = np.array([0.15, -0.28, -0.17])
-REACHABLE_HIGH = np.array([1.75, 1.77, 1.40])
+# where constant actions take the grip in 100 steps: Fetch's view box less the 5 cm it adds on
+# each side (envs/fetch.py's docstring). The skill-scale curves also stay inside it (the helix
+# would pass x = 1.75)
+REACHABLE_LOW = np.asarray(VIEW_LOW) + 0.05
+REACHABLE_HIGH = np.asarray(VIEW_HIGH) - 0.05
 
 
 def raw_curves(T: int = T, t_max: float = T_MAX) -> dict:
