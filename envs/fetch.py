@@ -8,7 +8,8 @@ mocap body to ``gripper_link.xpos + 0.05·a`` (metres) and the mocap weld pulls 
 over ``n_substeps = 10`` physics steps of 4 ms (dt = 0.04 s per env step, as FetchReach's 20 × 2 ms;
 ``Fetch(n_substeps=20, timestep=0.002)`` is FetchReach's exact integration). The initial state is
 FetchReach's: the mocap is put 0.2 m above its default target and the arm settles for 10 env steps
-(done once on the host with MuJoCo's C engine, so ``reset`` is a constant, deterministic s_0).
+(done once on the host with MuJoCo's C engine, so ``reset`` is a constant, deterministic s_0;
+``Fetch(reset_noise=r)`` instead starts each episode at a random point of p_0 ± r, see ``__init__``).
 
 Changes to the MJCF, none of which changes what the gripper can do:
 
@@ -85,6 +86,7 @@ TIMESTEP = 0.004  # s; 10 × 4 ms = FetchReach's 0.04 s per env step (it uses 20
 SOLVER_ITERATIONS = 4  # MuJoCo's defaults are 100 / 50; see the module docstring
 LS_ITERATIONS = 4
 ACTION_SCALE = 0.05  # metres of mocap displacement per unit action, as FetchReach
+RESET_MOVES = 6  # with reset_noise: env steps toward the drawn start (up to 6 × 0.05 m per axis)
 # the reachable workspace of the grip site (see the module docstring), metres, world frame
 VIEW_LOW = (0.10, -0.33, -0.22)
 VIEW_HIGH = (1.80, 1.82, 1.45)
@@ -216,10 +218,20 @@ class Fetch(GoalEnv):
     view_high = VIEW_HIGH
     preset = PRESET
 
-    def __init__(self, episode_length: int = 100, n_substeps: int = N_SUBSTEPS, timestep: float = TIMESTEP):
+    def __init__(self, episode_length: int = 100, n_substeps: int = N_SUBSTEPS, timestep: float = TIMESTEP,
+                 reset_noise: float = 0.0):
+        """``reset_noise`` r > 0 (metres): s_0 is no longer FetchReach's constant state. ``reset``
+        draws a target uniformly in p_0 ± r per axis and moves the gripper toward it for
+        :data:`RESET_MOVES` env steps of the tracking action (as far as each step allows), so both
+        policies start from the same random-start distribution. :meth:`default_state` stays the
+        constant s_0 (for goals, such as the parametric curves, defined from p_0)."""
         import mujoco
         from mujoco import mjx
 
+        if not (np.isfinite(reset_noise) and 0.0 <= reset_noise <= RESET_MOVES * ACTION_SCALE):
+            raise ValueError(f"fetch reset_noise must be in [0, {RESET_MOVES * ACTION_SCALE:g}] m "
+                             f"({RESET_MOVES} moves of {ACTION_SCALE} m), got {reset_noise}")
+        self.reset_noise = float(reset_noise)
         self.episode_length = int(episode_length)
         self.n_substeps = int(n_substeps)
         m = build_model(timestep)
@@ -264,11 +276,23 @@ class Fetch(GoalEnv):
     def _obs(self, d) -> jax.Array:
         return jnp.concatenate([d.site_xpos[self._grip_site], d.qpos, d.qvel]).astype(jnp.float32)
 
-    def reset(self, rng: jax.Array) -> State:
-        del rng  # FetchReach's initial state is deterministic
+    def default_state(self) -> State:
+        """FetchReach's constant initial state (the grip at :attr:`initial_grip`)."""
         d = self._d0
         zero = jnp.zeros((), jnp.float32)
         return fix_dtypes(State(pipeline_state=d, obs=self._obs(d), reward=zero, done=zero, metrics={}, info={}))
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.default_state()  # FetchReach's initial state is deterministic
+        if not self.reset_noise:
+            return state
+        r = self.reset_noise
+        target = jnp.asarray(self.initial_grip) + jax.random.uniform(rng, (3,), jnp.float32, -r, r)
+
+        def move(_, s):
+            return self.step(s, jnp.clip((target - self.goal_view(s)) / ACTION_SCALE, -1.0, 1.0))
+
+        return fix_dtypes(jax.lax.fori_loop(0, RESET_MOVES, move, state))
 
     def step(self, state: State, action: jax.Array) -> State:
         from mujoco import mjx

@@ -10,7 +10,17 @@ of the trained run is conditioned on the rendered goals g_0..g_99 and rolled det
 from the env's initial state. Reported per curve (with the median step of the goal curve):
 metric II (the trajectory average of ‖s̃_{t+1} − g_t‖ / distance_scale) and the final-step
 distance, beside the same for uniform random actions and for a policy that does not move (the
-gripper stays at its start). Writes ``fetch_curves.json`` (both scales, and how far π_μ's own
+gripper stays at its start). Every rollout starts from Fetch's constant s_0 (also for runs trained
+with ``reset_noise``). Beside them, references that explain the misses:
+- ``tracker_metric_II``: a hand-made proportional tracker told the true position (how closely the
+  arm can follow the curve at all);
+- ``nearest_skill_metric_II``: the closest of π_μ's 50 goal trajectories (what replaying one
+  trained skill would score);
+- ``reward_contrast``: whether q_φ's reward tells a point of the curve from the start, and how
+  much the posterior reward loses 5, 10, 20 cm off the curve;
+- ``theta_goal_sensitivity``: π_θ's first action for the goal "stay at p_0", and the 3×3 gain of
+  its mocap move per metre of goal move (the tracker's: the identity).
+Writes ``fetch_curves.json`` (both scales, and how far π_μ's own
 skills reach from the start), ``fetch_curves.png`` (workspace scale) and ``fetch_curves_skill.png``
 (goal and achieved x, y, z against t, and the x-y path) into ``--out`` (default: the run
 directory).
@@ -19,6 +29,7 @@ directory).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -27,16 +38,127 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments.fetch_curves import SCALES, goal_curves
-from experiments.mujoco import goal_skills, pi_mu_views, random_policy_distance
+from experiments.mujoco import GOAL_SEED, goal_skills, pi_mu_views
 from gpim_jax.evaluate import make_evaluate
+from gpim_jax.rollout import rollout
 from gpim_jax.train import load_run
 
 
-def still_distance(env, goals: np.ndarray, key) -> np.ndarray:
-    """Metric II per goal of a gripper that stays at its initial position."""
-    s0 = jax.vmap(env.reset)(jax.random.split(key, goals.shape[0]))
-    start = np.asarray(jax.vmap(env.goal_view)(s0))[:, None]  # [N, 1, 3]
-    return np.asarray(env.goal_distance(jnp.asarray(start), jnp.asarray(goals)).mean(-1))
+def starts(env, n: int):
+    """n copies of Fetch's constant s_0 (``default_state``, the grip at p_0): the start of every
+    rollout here, since the curves are defined from p_0 (also under ``reset_noise``)."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), env.default_state())
+
+
+def still_distance(env, goals: np.ndarray, key=None) -> np.ndarray:
+    """Metric II per goal of a gripper that stays at its initial position p_0."""
+    start = jnp.broadcast_to(jnp.asarray(env.initial_grip, jnp.float32), (goals.shape[0], 1, 3))
+    return np.asarray(env.goal_distance(start, jnp.asarray(goals)).mean(-1))
+
+
+def random_distance(env, goals: np.ndarray, key) -> np.ndarray:
+    """Metric II per goal of uniform random actions from s_0."""
+    return np.asarray(_random(env)(key, jnp.asarray(goals, jnp.float32)))
+
+
+@functools.cache
+def _random(env):
+    def run(key, g):
+        def policy(obs, t, k):
+            return jax.random.uniform(k, (g.shape[0], env.action_size), minval=-1.0, maxval=1.0)
+
+        _, k_roll = jax.random.split(key)  # as experiments.mujoco.random_policy_distance
+        _, traj = rollout(env, starts(env, g.shape[0]), policy, k_roll, g.shape[1])
+        return env.goal_distance(jnp.swapaxes(traj.next_view, 0, 1), g).mean(-1)
+
+    return jax.jit(run)
+
+
+def tracker_distance(env, goals: np.ndarray, key) -> tuple[np.ndarray, np.ndarray]:
+    """Metric II per goal, and the achieved ``[n, T, 3]``, of a hand-made proportional tracker that
+    reads the gripper's true position: a_t = clip((g_t − p_t) / ACTION_SCALE, −1, 1), i.e. the mocap
+    target moves by the whole remaining offset to the goal of step t, as far as one action can.
+    Not a learnt policy (it is told the goal's position and the action's meaning): a reference for
+    how closely the arm can follow each curve in T steps."""
+    d, achieved = _tracker(env)(key, jnp.asarray(goals, jnp.float32))
+    return np.asarray(d), np.asarray(achieved)
+
+
+@functools.cache
+def _tracker(env):
+    """One jitted tracker rollout per env: the goals are an argument, so every curve of one shape
+    shares one compile."""
+    from envs.fetch import ACTION_SCALE  # here: importing envs.fetch loads MuJoCo
+
+    def run(key, g):  # g: [n, T, 3]
+        s0 = starts(env, g.shape[0])
+
+        def policy(obs, t, k):
+            pos = obs[:, :3]  # Fetch's observation starts with the grip site's (x, y, z)
+            return jnp.clip((g[:, t] - pos) / ACTION_SCALE, -1.0, 1.0)
+
+        _, traj = rollout(env, s0, policy, key, g.shape[1])
+        achieved = jnp.swapaxes(traj.next_view, 0, 1)
+        return env.goal_distance(achieved, g).mean(-1), achieved
+
+    return jax.jit(run)
+
+
+def goal_sensitivity(gpim, state, delta: float = 0.05) -> dict:
+    """How π_θ's deterministic first action reads its goal, at the initial state s̃_0:
+    - ``hold_action``: a(s̃_0, g = Render(p_0)), the action when the goal is to stay at the start
+      (the tracker's is 0);
+    - ``gain``: the 3×3 matrix A_ij = ∂(ACTION_SCALE·a_i)/∂g_j by central differences of ±``delta``
+      m along each axis of the goal's position, i.e. how far the mocap target moves per metre the
+      goal moves (the tracker's is the identity while unclipped)."""
+    from envs.fetch import ACTION_SCALE  # here: importing envs.fetch loads MuJoCo
+
+    env, params = gpim.env, state.theta.params
+    obs = starts(env, 7).obs
+    p0 = jnp.asarray(env.initial_grip, jnp.float32)
+    views = jnp.concatenate([p0[None], p0 + delta * jnp.eye(3), p0 - delta * jnp.eye(3)])  # [7, 3]
+    a = np.asarray(jax.jit(lambda v, o: gpim.theta_act(params, v, o, jax.random.PRNGKey(0), True))(views, obs))
+    gain = (a[1:4] - a[4:7]).T * ACTION_SCALE / (2 * delta)  # [i: action axis, j: goal axis]
+    return {"hold_action": a[0].round(3).tolist(), "gain": gain.round(3).tolist()}
+
+
+DROP_RADII = (0.05, 0.1, 0.2)  # m: reward_contrast's offsets from the goal
+
+
+def reward_contrast(gpim, state, goals: np.ndarray) -> dict:
+    """How well π_θ's reward can tell following ``goals`` (``[n, T, 3]``) from standing still, by
+    q_φ of the trained run (with its step index where ``disc.time_input``): over the n·T goal
+    points g_t,
+    - ``q_tells_from_start``: the fraction where argmax_ω q_φ(ω|g_t) differs from q_φ's skill for
+      the start p_0 (where it does not, the GPIM reward read at g_t's skill pays a still gripper as
+      much as an exact follower, up to q_φ's confidence);
+    - ``posterior_gain``: the mean of Σ_ω q_φ(ω|g_t)·[log q_φ(ω|g_t) − log q_φ(ω|p_0)], the
+      posterior reward (``theta_reward="posterior"``) of being at g_t less that of being at p_0;
+    - ``distinct_skills``: how many skills q_φ's argmax visits along the goals (mean over n);
+    - ``posterior_drop_at_m``: for r in :data:`DROP_RADII` m, the mean over the goal points and 16
+      directions of Σ_ω q_φ(ω|g_t)·[log q_φ(ω|g_t) − log q_φ(ω|g_t + r·u)]: how much the posterior
+      reward loses r metres off the goal (the reward's resolution around the goals)."""
+    g = jnp.asarray(goals, jnp.float32)
+    n, T = g.shape[:2]
+    start = jnp.broadcast_to(jnp.asarray(gpim.env.initial_grip, jnp.float32), g.shape)
+    params = state.disc.params
+
+    def logq(views):  # [n, T, 3] -> [n, T, K], each view at its step t+1
+        return jax.vmap(lambda v: gpim.disc.log_probs(params, gpim.disc_view(v)))(views)
+
+    lq_goal, lq_start = logq(g), logq(start)
+    skill_goal, skill_start = np.asarray(lq_goal.argmax(-1)), np.asarray(lq_start.argmax(-1))
+    gain = jnp.sum(jnp.exp(lq_goal) * (lq_goal - lq_start), -1)
+    u = jax.random.normal(jax.random.PRNGKey(0), (16, 3))
+    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+    drop = {}
+    for r in DROP_RADII:
+        lq_off = jax.vmap(lambda d: logq(g + r * d))(u)  # [16, n, T, K]
+        drop[str(r)] = round(float(jnp.sum(jnp.exp(lq_goal) * (lq_goal - lq_off), -1).mean()), 3)
+    return {"q_tells_from_start": round(float((skill_goal != skill_start).mean()), 3),
+            "posterior_gain": round(float(gain.mean()), 3),
+            "distinct_skills": round(float(np.mean([len(set(row)) for row in skill_goal.tolist()])), 1),
+            "posterior_drop_at_m": drop}
 
 
 def median_steps(views: np.ndarray) -> np.ndarray:
@@ -44,7 +166,7 @@ def median_steps(views: np.ndarray) -> np.ndarray:
     return np.median(np.linalg.norm(np.diff(np.asarray(views), axis=1), axis=-1), axis=1)
 
 
-def plot(path: Path, curves: dict, achieved: dict) -> None:
+def plot(path: Path, curves: dict, achieved: dict, tracked: dict | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,18 +180,35 @@ def plot(path: Path, curves: dict, achieved: dict) -> None:
             ax = axes[row, j]
             ax.plot(t, g[:, j], "k--", label="goal")
             ax.plot(t, a[:, j], "C3", label="π_θ")
+            if tracked is not None:
+                ax.plot(t, tracked[name][0][:, j], color="0.6", lw=1, label="tracker (true position)")
             ax.set_title(f"{name}: {lab}")
             ax.set_xlabel("t")
             ax.grid(alpha=0.3)
         ax = axes[row, 3]
         ax.plot(g[:, 0], g[:, 1], "k--", label="goal")
         ax.plot(a[:, 0], a[:, 1], "C3", label="π_θ")
+        if tracked is not None:
+            ax.plot(tracked[name][0][:, 0], tracked[name][0][:, 1], color="0.6", lw=1)
         ax.set_title(f"{name}: x-y path")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
         axes[row, 0].legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_palette_png(fig, path)
+
+
+def save_palette_png(fig, path: Path, colours: int = 64) -> None:
+    """Save a matplotlib figure as a ``colours``-colour palette PNG (~4× smaller than full colour:
+    result figures live in the repo, which travels to the GPU machine under a size limit)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    buf.seek(0)
+    Image.open(buf).convert("RGB").quantize(colours).save(path, optimize=True)
 
 
 def main(argv=None) -> None:
@@ -92,30 +231,43 @@ def main(argv=None) -> None:
               # how far π_μ's skills go: the median over 50 goal trajectories of the largest |offset| from p_0
               "pi_mu_reach_median_m": np.median(offsets, 0).round(4).tolist(),
               # and how fast: the median length of one step of those goal trajectories
-              "pi_mu_median_step_m": round(float(np.median(median_steps(mu_views))), 4)}
+              "pi_mu_median_step_m": round(float(np.median(median_steps(mu_views))), 4),
+              # the same contrast on the 50 goal trajectories π_θ trains on
+              "pi_mu_reward_contrast": reward_contrast(gpim, state, mu_views),
+              # π_θ's first action: does it move toward where the goal says (goal_sensitivity)
+              "theta_goal_sensitivity": goal_sensitivity(gpim, state)}
     print("π_μ's reach from p_0 (median of 50 goal trajectories' largest |offset|, m):",
           result["pi_mu_reach_median_m"], "; median step (m):", result["pi_mu_median_step_m"])
     for scale, key_name, png in (("workspace", "curves", "fetch_curves.png"), ("skill", "curves_skill_scale", "fetch_curves_skill.png")):
         reach, _ = SCALES[scale]
         curves = {name: g for name, (g, _) in goal_curves(env.initial_grip, scale).items()}
         result[key_name] = {}
-        achieved = {}
+        achieved, tracked = {}, {}
         for name, g in curves.items():
             env.validate_goal_views(g, trajectory=True)
-            r = evaluate(state, jnp.asarray(g), jax.random.PRNGKey(args.seed))
+            r = evaluate(state, jnp.asarray(g), jax.random.PRNGKey(args.seed), s0=starts(env, g.shape[0]))
             achieved[name] = np.asarray(r["achieved"])
+            tracker_d, tracked[name] = tracker_distance(env, g, jax.random.PRNGKey(args.seed))
             result[key_name][name] = {
                 "reach_m": reach.tolist(),
                 "goal_median_step_m": round(float(median_steps(g)[0]), 4),
                 "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
                 "gpim_final": float(np.asarray(r["final"]).mean()),
-                "random_metric_II": float(random_policy_distance(gpim, g).mean()),
+                "random_metric_II": float(random_distance(env, g, jax.random.PRNGKey(GOAL_SEED + 1)).mean()),
                 "still_metric_II": float(still_distance(env, g, jax.random.PRNGKey(args.seed)).mean()),
+                # the hand-made tracker (reads the true position): how closely the arm can follow
+                "tracker_metric_II": float(tracker_d.mean()),
+                # the closest of π_μ's 50 goal trajectories to the curve: what replaying the
+                # best-matching trained skill would score, without composing anything new
+                "nearest_skill_metric_II": float(np.asarray(env.goal_distance(
+                    jnp.asarray(mu_views), jnp.asarray(g))).mean(-1).min()),
+                # can q_φ tell being on the curve from standing still (reward_contrast)
+                "reward_contrast": reward_contrast(gpim, state, g),
             }
             print(scale, name, json.dumps(result[key_name][name]), flush=True)
         result["mean_gpim_metric_II" + ("" if scale == "workspace" else "_skill_scale")] = float(
             np.mean([c["gpim_metric_II"] for c in result[key_name].values()]))
-        plot(out / png, curves, achieved)
+        plot(out / png, curves, achieved, tracked)
     (out / "fetch_curves.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result))
 

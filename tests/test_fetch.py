@@ -158,3 +158,27 @@ def test_skill_scale_curves_are_larger_than_workspace_ones(env):
         np.testing.assert_allclose(big[name][0][0, 0], small[name][0][0, 0])  # same start
     with pytest.raises(ValueError, match="unknown curve scale"):
         fetch_curves.goal_curves(env.initial_grip, "huge")
+
+
+def test_reset_noise_starts_where_drawn(env):
+    """``reset_noise`` r: s_0 is the constant start moved toward p_0 + U(−r, r)^3 (drawn from the
+    reset key); ``default_state`` stays the constant start; bad r fails before any model load."""
+    import copy
+
+    from envs.fetch import RESET_MOVES, ACTION_SCALE
+
+    for bad in (-0.1, float("nan"), RESET_MOVES * ACTION_SCALE + 0.01):
+        with pytest.raises(ValueError, match="reset_noise must be in"):
+            Fetch(reset_noise=bad)
+    noisy = copy.copy(env)  # the same model, no reload
+    noisy.reset_noise = r = 0.15
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    s = jax.jit(jax.vmap(noisy.reset), compiler_options=FAST_COMPILE)(keys)
+    _check_finite_fixed(s)
+    v = np.asarray(jax.vmap(noisy.goal_view)(s))
+    drawn = env.initial_grip + np.stack([np.asarray(jax.random.uniform(k, (3,), jnp.float32, -r, r)) for k in keys])
+    np.testing.assert_allclose(v, drawn, atol=5e-3)  # measured: within 1.3 mm
+    assert np.all(np.abs(v - env.initial_grip) <= r + 5e-3)
+    assert min(np.linalg.norm(v[i] - v[j]) for i in range(3) for j in range(i)) > 0.02  # the keys differ
+    np.testing.assert_array_equal(np.asarray(noisy.goal_view(noisy.default_state())), env.initial_grip)
+    np.testing.assert_array_equal(np.asarray(env.goal_view(env.reset(keys[0]))), env.initial_grip)  # r = 0: constant
