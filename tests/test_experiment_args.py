@@ -114,3 +114,32 @@ def test_colour_shape_resume_refuses_a_run_it_cannot_continue(tmp_path, capsys):
         assert "was trained with another config" in err_of(["--out", str(out), "--resume"] + argv)
     assert "exclude each other" in err_of(["--out", str(out), "--resume", "--eval-only"])
     assert sorted(p.name for p in out.rglob("*")) == before and checkpoint.read_config(out) == started
+
+
+def test_fetch_table_mean_and_ci(tmp_path, capsys):
+    """experiments.fetch_table: mean ± the 95% Student-t half-width over seeds (a known value), the
+    references from whichever run has them, and a one-line error for a missing result."""
+    import json
+
+    from experiments import fetch_table
+
+    mean, half = fetch_table.mean_ci([1.0, 2.0, 3.0])
+    assert mean == 2.0 and half == pytest.approx(4.302653 / 3 ** 0.5, rel=1e-6)  # t(0.975, 2)·s/√n, s = 1
+    assert fetch_table.mean_ci([0.5]) == (0.5, 0.0)
+    curve = lambda g, **k: {"gpim_metric_II": g, "random_metric_II": 0.07, "still_metric_II": 0.05, **k}  # noqa: E731
+    runs = []
+    for i, g in enumerate((0.08, 0.10)):
+        extra = {"tracker_metric_II": 0.001} if i else {}
+        d = {"run_dir": f"r{i}", "curves": {"spiral": curve(g, **extra)}, "curves_skill_scale": {"spiral": curve(g / 2)}}
+        if i:
+            d["theta_goal_sensitivity"] = {"gain": [[0.1, 0, 0], [0, 0.5, 0], [0, 0, 0.9]]}
+        (tmp_path / f"r{i}").mkdir()
+        (tmp_path / f"r{i}" / "fetch_curves.json").write_text(json.dumps(d))
+        runs.append(str(tmp_path / f"r{i}"))
+    t = fetch_table.table([fetch_table.load(r) for r in runs])
+    assert t["workspace/spiral"]["gpim_mean"] == 0.09 and t["skill/spiral"]["gpim_mean"] == 0.045
+    assert t["workspace/spiral"]["gpim_ci95"] == pytest.approx(12.7062 * 0.01, abs=1e-4)  # s/√n = 0.01
+    assert t["workspace/spiral"]["tracker_metric_II"] == 0.001 and t["skill/spiral"]["tracker_metric_II"] is None
+    assert t["gain_diagonal_per_run"] == [None, [0.1, 0.5, 0.9]]
+    with pytest.raises(SystemExit, match="no fetch_curves.json"):
+        fetch_table.main([str(tmp_path / "missing")])
