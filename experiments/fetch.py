@@ -226,12 +226,18 @@ def main(argv=None) -> None:
     evaluate = make_evaluate(gpim)
     skill, key = goal_skills(gpim)
     mu_views = pi_mu_views(gpim, state, skill, key)  # [50, T, 3]
-    offsets = np.abs(mu_views - np.asarray(env.initial_grip)).max(1)  # [50, 3]
+    p0 = np.asarray(env.initial_grip)
+    offsets = np.abs(mu_views - p0).max(1)  # [50, 3]
     result = {"run_dir": str(args.run_dir), "env_steps": int(state.env_steps),
               # how far π_μ's skills go: the median over 50 goal trajectories of the largest |offset| from p_0
               "pi_mu_reach_median_m": np.median(offsets, 0).round(4).tolist(),
               # and how fast: the median length of one step of those goal trajectories
               "pi_mu_median_step_m": round(float(np.median(median_steps(mu_views))), 4),
+              # how alike π_μ's first moves are: the spread (std over the 50 goals) of the offset
+              # from p_0 at steps 1 and 5, and the share of goals that have moved +x by step 5
+              "pi_mu_offset_std_t1_m": (mu_views[:, 0] - p0).std(0).round(4).tolist(),
+              "pi_mu_offset_std_t5_m": (mu_views[:, 4] - p0).std(0).round(4).tolist(),
+              "pi_mu_plus_x_at_t5": round(float((mu_views[:, 4, 0] > p0[0]).mean()), 3),
               # the same contrast on the 50 goal trajectories π_θ trains on
               "pi_mu_reward_contrast": reward_contrast(gpim, state, mu_views),
               # π_θ's first action: does it move toward where the goal says (goal_sensitivity)
