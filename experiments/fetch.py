@@ -50,7 +50,7 @@ def starts(env, n: int):
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), env.default_state())
 
 
-def still_distance(env, goals: np.ndarray, key=None) -> np.ndarray:
+def still_distance(env, goals: np.ndarray) -> np.ndarray:
     """Metric II per goal of a gripper that stays at its initial position p_0."""
     start = jnp.broadcast_to(jnp.asarray(env.initial_grip, jnp.float32), (goals.shape[0], 1, 3))
     return np.asarray(env.goal_distance(start, jnp.asarray(goals)).mean(-1))
@@ -139,7 +139,6 @@ def reward_contrast(gpim, state, goals: np.ndarray) -> dict:
       directions of Σ_ω q_φ(ω|g_t)·[log q_φ(ω|g_t) − log q_φ(ω|g_t + r·u)]: how much the posterior
       reward loses r metres off the goal (the reward's resolution around the goals)."""
     g = jnp.asarray(goals, jnp.float32)
-    n, T = g.shape[:2]
     start = jnp.broadcast_to(jnp.asarray(gpim.env.initial_grip, jnp.float32), g.shape)
     params = state.disc.params
 
@@ -216,11 +215,16 @@ def main(argv=None) -> None:
     ap.add_argument("--run-dir", required=True)
     ap.add_argument("--out", default=None)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sensitivity-only", action="store_true",
+                    help="print π_θ's goal sensitivity for goal moves of 0.05 and 0.2 m, write nothing")
     args = ap.parse_args(argv)
     gpim, state = load_run(args.run_dir)
     env = gpim.env
     if env.name != "fetch" or not gpim.trajectory_goals:
         raise SystemExit(f"{args.run_dir} is a {env.name!r} run with {gpim.config.goal_mode} goals; need fetch, trajectory")
+    if args.sensitivity_only:
+        print(json.dumps({str(d): goal_sensitivity(gpim, state, d) for d in (0.05, 0.2)}))
+        return
     out = Path(args.out or args.run_dir)
     out.mkdir(parents=True, exist_ok=True)
     evaluate = make_evaluate(gpim)
@@ -235,6 +239,7 @@ def main(argv=None) -> None:
               "pi_mu_median_step_m": round(float(np.median(median_steps(mu_views))), 4),
               # how alike π_μ's first moves are: the spread (std over the 50 goals) of the offset
               # from p_0 at steps 1 and 5, and the share of goals that have moved +x by step 5
+              # (π_μ starts from env.reset: under reset_noise these include the random start)
               "pi_mu_offset_std_t1_m": (mu_views[:, 0] - p0).std(0).round(4).tolist(),
               "pi_mu_offset_std_t5_m": (mu_views[:, 4] - p0).std(0).round(4).tolist(),
               "pi_mu_plus_x_at_t5": round(float((mu_views[:, 4, 0] > p0[0]).mean()), 3),
@@ -260,7 +265,7 @@ def main(argv=None) -> None:
                 "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
                 "gpim_final": float(np.asarray(r["final"]).mean()),
                 "random_metric_II": float(random_distance(env, g, jax.random.PRNGKey(GOAL_SEED + 1)).mean()),
-                "still_metric_II": float(still_distance(env, g, jax.random.PRNGKey(args.seed)).mean()),
+                "still_metric_II": float(still_distance(env, g).mean()),
                 # the hand-made tracker (reads the true position): how closely the arm can follow
                 "tracker_metric_II": float(tracker_d.mean()),
                 # the closest of π_μ's 50 goal trajectories to the curve: what replaying the
