@@ -122,6 +122,41 @@ def goal_sensitivity(gpim, state, delta: float = 0.05) -> dict:
     return {"hold_action": a[0].round(3).tolist(), "gain": gain.round(3).tolist()}
 
 
+SENSITIVITY_STEPS = (0, 10, 25, 50, 75)  # goal_sensitivity_along's steps t
+
+
+def goal_sensitivity_along(gpim, state, goal_views: np.ndarray, delta: float = 0.05) -> dict:
+    """π_θ's gain diagonal (x, y, z) along its own rollouts: π_θ follows ``goal_views`` (``[n, T,
+    3]``, e.g. π_μ's 50 goal trajectories) deterministically from s_0; at each t of
+    :data:`SENSITIVITY_STEPS` its observation s̃_t is taken and the goal is moved ±``delta`` m along
+    each axis from s̃_t's own grip position, as in :func:`goal_sensitivity`. Returns, per t, the
+    mean over the n rollouts of the gain diagonal. Tells whether π_θ reads the goal's x later in
+    the episode, where π_μ's goals differ in x, and not only at the start."""
+    from envs.fetch import ACTION_SCALE  # here: importing envs.fetch loads MuJoCo
+
+    env, params = gpim.env, state.theta.params
+    g = jnp.asarray(goal_views, jnp.float32)
+    n = g.shape[0]
+
+    def run(key):
+        traj = gpim.rollout_theta(params, jnp.swapaxes(g, 0, 1), key, deterministic=True, s0=starts(env, n))
+        out = []
+        for t in SENSITIVITY_STEPS:
+            obs = traj.obs[t]  # [n, o]
+            pos = obs[:, :3]  # the grip site's (x, y, z)
+            diag = []
+            for j in range(3):
+                e = delta * jnp.eye(3)[j]
+                a_plus = gpim.theta_act(params, pos + e, obs, key, True)
+                a_minus = gpim.theta_act(params, pos - e, obs, key, True)
+                diag.append((a_plus[:, j] - a_minus[:, j]) * ACTION_SCALE / (2 * delta))
+            out.append(jnp.stack(diag, -1).mean(0))  # [3]
+        return jnp.stack(out)
+
+    gains = np.asarray(jax.jit(run)(jax.random.PRNGKey(0)))
+    return {str(t): gains[i].round(3).tolist() for i, t in enumerate(SENSITIVITY_STEPS)}
+
+
 DROP_RADII = (0.05, 0.1, 0.2)  # m: reward_contrast's offsets from the goal
 
 
@@ -216,14 +251,18 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sensitivity-only", action="store_true",
-                    help="print π_θ's goal sensitivity for goal moves of 0.05 and 0.2 m, write nothing")
+                    help="print π_θ's goal sensitivity (at s_0 for goal moves of 0.05 and 0.2 m, and along its "
+                         "rollouts on π_μ's goals), write nothing")
     args = ap.parse_args(argv)
     gpim, state = load_run(args.run_dir)
     env = gpim.env
     if env.name != "fetch" or not gpim.trajectory_goals:
         raise SystemExit(f"{args.run_dir} is a {env.name!r} run with {gpim.config.goal_mode} goals; need fetch, trajectory")
     if args.sensitivity_only:
-        print(json.dumps({str(d): goal_sensitivity(gpim, state, d) for d in (0.05, 0.2)}))
+        skill, key = goal_skills(gpim)
+        along = goal_sensitivity_along(gpim, state, pi_mu_views(gpim, state, skill, key))
+        print(json.dumps({**{str(d): goal_sensitivity(gpim, state, d) for d in (0.05, 0.2)},
+                          "gain_diagonal_along_pi_mu_goals_by_t": along}))
         return
     out = Path(args.out or args.run_dir)
     out.mkdir(parents=True, exist_ok=True)
