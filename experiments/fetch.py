@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments.fetch_curves import SCALES, goal_curves
-from experiments.mujoco import GOAL_SEED, goal_skills, pi_mu_views
+from experiments.mujoco import goal_skills, pi_mu_views, random_policy_distance
 from gpim_jax.evaluate import make_evaluate
 from gpim_jax.rollout import rollout
 from gpim_jax.train import load_run
@@ -54,24 +54,6 @@ def still_distance(env, goals: np.ndarray) -> np.ndarray:
     """Metric II per goal of a gripper that stays at its initial position p_0."""
     start = jnp.broadcast_to(jnp.asarray(env.initial_grip, jnp.float32), (goals.shape[0], 1, 3))
     return np.asarray(env.goal_distance(start, jnp.asarray(goals)).mean(-1))
-
-
-def random_distance(env, goals: np.ndarray, key) -> np.ndarray:
-    """Metric II per goal of uniform random actions from s_0."""
-    return np.asarray(_random(env)(key, jnp.asarray(goals, jnp.float32)))
-
-
-@functools.cache
-def _random(env):
-    def run(key, g):
-        def policy(obs, t, k):
-            return jax.random.uniform(k, (g.shape[0], env.action_size), minval=-1.0, maxval=1.0)
-
-        _, k_roll = jax.random.split(key)  # as experiments.mujoco.random_policy_distance
-        _, traj = rollout(env, starts(env, g.shape[0]), policy, k_roll, g.shape[1])
-        return env.goal_distance(jnp.swapaxes(traj.next_view, 0, 1), g).mean(-1)
-
-    return jax.jit(run)
 
 
 def tracker_distance(env, goals: np.ndarray, key) -> tuple[np.ndarray, np.ndarray]:
@@ -104,22 +86,26 @@ def _tracker(env):
     return jax.jit(run)
 
 
-def goal_sensitivity(gpim, state, delta: float = 0.05) -> dict:
-    """How π_θ's deterministic first action reads its goal, at the initial state s̃_0:
-    - ``hold_action``: a(s̃_0, g = Render(p_0)), the action when the goal is to stay at the start
-      (the tracker's is 0);
-    - ``gain``: the 3×3 matrix A_ij = ∂(ACTION_SCALE·a_i)/∂g_j by central differences of ±``delta``
-      m along each axis of the goal's position, i.e. how far the mocap target moves per metre the
-      goal moves (the tracker's is the identity while unclipped)."""
+def _goal_gain(gpim, params, obs, delta: float):
+    """π_θ's deterministic action at observations ``obs`` ``[n, o]`` for the goal "stay where you
+    are" (the grip position obs[:, :3]) and for that goal moved ±``delta`` m along each axis:
+    returns ``(hold [n, 3], gain [n, 3, 3])`` with gain_ij = ∂(ACTION_SCALE·a_i)/∂g_j by central
+    differences, how far the mocap target moves per metre the goal moves (the tracker's: the
+    identity while unclipped)."""
     from envs.fetch import ACTION_SCALE  # here: importing envs.fetch loads MuJoCo
 
-    env, params = gpim.env, state.theta.params
-    obs = starts(env, 7).obs
-    p0 = jnp.asarray(env.initial_grip, jnp.float32)
-    views = jnp.concatenate([p0[None], p0 + delta * jnp.eye(3), p0 - delta * jnp.eye(3)])  # [7, 3]
-    a = np.asarray(jax.jit(lambda v, o: gpim.theta_act(params, v, o, jax.random.PRNGKey(0), True))(views, obs))
-    gain = (a[1:4] - a[4:7]).T * ACTION_SCALE / (2 * delta)  # [i: action axis, j: goal axis]
-    return {"hold_action": a[0].round(3).tolist(), "gain": gain.round(3).tolist()}
+    pos = obs[:, :3]  # Fetch's observation starts with the grip site's (x, y, z)
+    moves = jnp.concatenate([jnp.zeros((1, 3)), delta * jnp.eye(3), -delta * jnp.eye(3)])  # [7, 3]
+    a = jax.vmap(lambda m: gpim.theta_act(params, pos + m, obs, jax.random.PRNGKey(0), True))(moves)  # [7, n, 3]
+    gain = jnp.swapaxes(a[1:4] - a[4:7], 0, 1).swapaxes(1, 2) * ACTION_SCALE / (2 * delta)  # [n, i, j]
+    return a[0], gain
+
+
+def goal_sensitivity(gpim, state, delta: float = 0.05) -> dict:
+    """How π_θ's deterministic first action reads its goal, at s_0 (:func:`_goal_gain`):
+    ``hold_action`` for the goal "stay at p_0" (the tracker's is 0) and the 3×3 ``gain``."""
+    hold, gain = jax.jit(lambda o: _goal_gain(gpim, state.theta.params, o, delta))(starts(gpim.env, 1).obs)
+    return {"hold_action": np.asarray(hold[0]).round(3).tolist(), "gain": np.asarray(gain[0]).round(3).tolist()}
 
 
 SENSITIVITY_STEPS = (0, 10, 25, 50, 75)  # goal_sensitivity_along's steps t
@@ -127,31 +113,18 @@ SENSITIVITY_STEPS = (0, 10, 25, 50, 75)  # goal_sensitivity_along's steps t
 
 def goal_sensitivity_along(gpim, state, goal_views: np.ndarray, delta: float = 0.05) -> dict:
     """π_θ's gain diagonal (x, y, z) along its own rollouts: π_θ follows ``goal_views`` (``[n, T,
-    3]``, e.g. π_μ's 50 goal trajectories) deterministically from s_0; at each t of
-    :data:`SENSITIVITY_STEPS` its observation s̃_t is taken and the goal is moved ±``delta`` m along
-    each axis from s̃_t's own grip position, as in :func:`goal_sensitivity`. Returns, per t, the
-    mean over the n rollouts of the gain diagonal. Tells whether π_θ reads the goal's x later in
-    the episode, where π_μ's goals differ in x, and not only at the start."""
-    from envs.fetch import ACTION_SCALE  # here: importing envs.fetch loads MuJoCo
-
-    env, params = gpim.env, state.theta.params
-    g = jnp.asarray(goal_views, jnp.float32)
-    n = g.shape[0]
+    3]``, e.g. π_μ's 50 goal trajectories) deterministically from s_0, and at each t of
+    :data:`SENSITIVITY_STEPS` :func:`_goal_gain` is taken at its observation s̃_t. Returns, per t,
+    the mean over the n rollouts of the gain diagonal: whether π_θ reads its goal later in the
+    episode too, and not only at the start (t = 0 gives :func:`goal_sensitivity`'s diagonal)."""
+    params, g = state.theta.params, jnp.asarray(goal_views, jnp.float32)
 
     def run(key):
-        traj = gpim.rollout_theta(params, jnp.swapaxes(g, 0, 1), key, deterministic=True, s0=starts(env, n))
-        out = []
-        for t in SENSITIVITY_STEPS:
-            obs = traj.obs[t]  # [n, o]
-            pos = obs[:, :3]  # the grip site's (x, y, z)
-            diag = []
-            for j in range(3):
-                e = delta * jnp.eye(3)[j]
-                a_plus = gpim.theta_act(params, pos + e, obs, key, True)
-                a_minus = gpim.theta_act(params, pos - e, obs, key, True)
-                diag.append((a_plus[:, j] - a_minus[:, j]) * ACTION_SCALE / (2 * delta))
-            out.append(jnp.stack(diag, -1).mean(0))  # [3]
-        return jnp.stack(out)
+        traj = gpim.rollout_theta(params, jnp.swapaxes(g, 0, 1), key, deterministic=True,
+                                  s0=starts(gpim.env, g.shape[0]))
+        obs = traj.obs[jnp.asarray(SENSITIVITY_STEPS)]  # [S, n, o]
+        gain = jax.vmap(lambda o: _goal_gain(gpim, params, o, delta)[1])(obs)  # [S, n, 3, 3]
+        return jnp.diagonal(gain, axis1=-2, axis2=-1).mean(1)  # [S, 3]
 
     gains = np.asarray(jax.jit(run)(jax.random.PRNGKey(0)))
     return {str(t): gains[i].round(3).tolist() for i, t in enumerate(SENSITIVITY_STEPS)}
@@ -303,7 +276,7 @@ def main(argv=None) -> None:
                 "goal_median_step_m": round(float(median_steps(g)[0]), 4),
                 "gpim_metric_II": float(np.asarray(r["trajectory"]).mean()),
                 "gpim_final": float(np.asarray(r["final"]).mean()),
-                "random_metric_II": float(random_distance(env, g, jax.random.PRNGKey(GOAL_SEED + 1)).mean()),
+                "random_metric_II": float(random_policy_distance(gpim, g, s0=starts(env, g.shape[0])).mean()),
                 "still_metric_II": float(still_distance(env, g).mean()),
                 # the hand-made tracker (reads the true position): how closely the arm can follow
                 "tracker_metric_II": float(tracker_d.mean()),

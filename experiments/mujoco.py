@@ -68,19 +68,20 @@ def skill_oracle_distance(gpim, state, goals: np.ndarray, skill, key=None) -> np
     return np.asarray(gpim.env.goal_distance(jnp.asarray(again), jnp.asarray(goals)).mean(-1))
 
 
-def random_policy_distance(gpim, goals: np.ndarray, seed: int = GOAL_SEED + 1) -> np.ndarray:
-    """Metric II per goal of uniform random actions from fresh s̃_0."""
+def random_policy_distance(gpim, goals: np.ndarray, seed: int = GOAL_SEED + 1, s0=None) -> np.ndarray:
+    """Metric II per goal of uniform random actions from fresh s̃_0 (or the given ``s0``, a batch
+    of one env state per goal)."""
     env = gpim.env
     n = goals.shape[0]
 
     def run(key):
         k_reset, k_roll = jax.random.split(key)
-        s0 = jax.vmap(env.reset)(jax.random.split(k_reset, n))
+        starts = jax.vmap(env.reset)(jax.random.split(k_reset, n)) if s0 is None else s0
 
         def policy(obs, t, k):
             return jax.random.uniform(k, (n, env.action_size), minval=-1.0, maxval=1.0)
 
-        _, traj = rollout(env, s0, policy, k_roll, gpim.T)
+        _, traj = rollout(env, starts, policy, k_roll, gpim.T)
         achieved = jnp.swapaxes(traj.next_view, 0, 1)
         return env.goal_distance(achieved, jnp.asarray(goals)).mean(-1)
 
