@@ -305,6 +305,20 @@ class GPIMConfig:
     # log q_φ(ω̂|s̃_{t+1}) − log p(ω) then depends on the goal: high where s̃_{t+1} lies in the
     # goal's skill region. (With disc.time_input, ω̂ reads the goal's view at the row's step.)
     theta_hindsight_horizon: int = 0
+    # Skill switches in π_μ's episodes (trajectory goals only): the probability that an env's
+    # episode changes skill once, ω_t = ω for t < τ and ω' ~ p(ω) from step τ ~ U{1..T-1} on. The
+    # skill is then a [T, B] schedule: π_μ acts on ω_t, its step t is rewarded (and q_φ trained) at
+    # ω_t, and π_θ's reward for following g_t is log q_φ(ω_t|s̃_{t+1}) − log p(ω). With one start
+    # s_0 and no switches, π_θ's state soon tells which skill's path it is on, so the goals are
+    # redundant after the first step; after a switch they are not (g_t turns where s̃_t cannot
+    # tell). 0: off, one skill per episode (Algorithm 1).
+    skill_switch: float = 0.0
+    # π_μ's episodes at random speeds (continuous actions): each training episode's actions are
+    # scaled by c ~ U[mu_speed_min, 1], and the scaled action is what is stepped and stored. Its
+    # goals then move at speeds from c·(π_μ's) to π_μ's own, and with theta_mu_share its
+    # demonstrations show π_θ slow goals followed with small actions, not only the full-speed
+    # moves a skill discriminator favours. Evaluation goals stay π_μ's own (c = 1). 1: off.
+    mu_speed_min: float = 1.0
     env_kwargs: str = ""  # JSON object of env constructor arguments, e.g. '{"disc_mode": "touch"}'
     updates_per_step: int = 160  # per train_step: SAC updates of each policy and q_φ SGD steps
     # Iterations of the update loop per loop trip (``lax.scan(unroll=...)``); same results, a
@@ -372,6 +386,10 @@ class GPIMConfig:
             _check(self.mu_share_items >= 1,
                    f"theta_mu_share {self.theta_mu_share} of sac.batch_size {self.sac.batch_size} "
                    "rounds to 0 items (use a larger share or 0)")
+        _check(0.0 <= self.skill_switch <= 1.0, f"skill_switch must be in [0, 1], got {self.skill_switch}")
+        _check(not self.skill_switch or (self.goal_mode == "trajectory" and not self.overlap_rollouts),
+               "skill_switch needs goal_mode trajectory and overlap_rollouts off")
+        _check(0.0 < self.mu_speed_min <= 1.0, f"mu_speed_min must be in (0, 1], got {self.mu_speed_min}")
         _check(0.0 <= self.theta_hindsight < 1.0, f"theta_hindsight must be in [0, 1), got {self.theta_hindsight}")
         _check(self.theta_hindsight_horizon >= 0,
                f"theta_hindsight_horizon must be >= 0, got {self.theta_hindsight_horizon}")

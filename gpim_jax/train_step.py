@@ -138,6 +138,8 @@ class GPIM:
         object.__setattr__(self, "num_shards", shards)  # S env groups / buffer blocks
         if cfg.holdout_goals:
             self.env.check_goal_set(cfg.holdout_goals)
+        if cfg.mu_speed_min < 1.0 and self.env.discrete_actions:
+            raise ConfigError(f"mu_speed_min scales continuous actions; {self.env.name!r} has discrete ones")
         sac_cls = DiscreteSAC if self.env.discrete_actions else SAC
         obs_size = int(self.env.observation_size)
         mu_encoder, encoder = IdentityEncoder(), make_goal_encoder(cfg, self.env, mode)
@@ -315,12 +317,16 @@ class GPIM:
         return state
 
     # -- Step I and Step II rollouts ------------------------------------------------------
-    def mu_policy(self, params, skill, deterministic=False):
-        """π_μ(a|s, ω) for a batch of skills, as ``policy(obs, t, key)`` for :func:`rollout`."""
+    def mu_policy(self, params, skill, deterministic=False, speed=None):
+        """π_μ(a|s, ω) for a batch of skills ``[B]`` (or a per-step schedule ``[T, B]``,
+        ``config.skill_switch``), as ``policy(obs, t, key)`` for :func:`rollout`; ``speed [B]``
+        scales each env's actions (``config.mu_speed_min``)."""
         onehot = self.mu_sac.encode_goal(params["encoder"], jax.nn.one_hot(skill, self.config.num_skills))
 
         def policy(obs, t, k):
-            return self.mu_sac.act_from_features(params, SAC.join(obs, onehot), k, deterministic)
+            goal = onehot[jnp.minimum(t, skill.shape[0] - 1)] if skill.ndim == 2 else onehot
+            action = self.mu_sac.act_from_features(params, SAC.join(obs, goal), k, deterministic)
+            return action if speed is None else action * speed[:, None].astype(action.dtype)
 
         return policy
 
@@ -352,10 +358,10 @@ class GPIM:
         final_views = goal_views[-1] if self.trajectory_goals else goal_views
         return jax.vmap(self.env.reset_for_goal)(jax.random.split(key, final_views.shape[0]), final_views)
 
-    def rollout_mu(self, params, skill, key, deterministic=False) -> Trajectory:
+    def rollout_mu(self, params, skill, key, deterministic=False, speed=None) -> Trajectory:
         k_reset, k_roll = jax.random.split(key)
-        s0 = reset_batch(self.env, k_reset, skill.shape[0])
-        _, traj = rollout(self.env, s0, self.mu_policy(params, skill, deterministic), k_roll, self.T)
+        s0 = reset_batch(self.env, k_reset, skill.shape[-1])
+        _, traj = rollout(self.env, s0, self.mu_policy(params, skill, deterministic, speed), k_roll, self.T)
         return traj
 
     def goal_views_from(self, mu_traj: Trajectory) -> jax.Array:
@@ -373,16 +379,16 @@ class GPIM:
         _, traj = rollout(self.env, s0, self.theta_policy(params, goal_views, deterministic), k_roll, self.T)
         return traj
 
-    def rollout_both(self, mu_params, skill, theta_params, goal_views, key):
+    def rollout_both(self, mu_params, skill, theta_params, goal_views, key, speed=None):
         """Step I and Step II in one scan (``config.overlap_rollouts``): π_μ(a|s, ω) on B envs
         from s_0 ~ p_0 and π_θ(a|s̃, g) on B more, following goals rendered *earlier*
         (``goal_views``), step t of both in one batched env step. Returns ``(mu_traj,
         theta_traj)``. The env then runs T steps per train step instead of 2T."""
         k_mu, k_theta, k_roll = jax.random.split(key, 3)
-        B = skill.shape[0]
+        B = skill.shape[-1]
         s_mu, s_theta = reset_batch(self.env, k_mu, B), self.theta_reset(k_theta, goal_views)
         s0 = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), s_mu, s_theta)
-        mu_pi, theta_pi = self.mu_policy(mu_params, skill), self.theta_policy(theta_params, goal_views)
+        mu_pi, theta_pi = self.mu_policy(mu_params, skill, speed=speed), self.theta_policy(theta_params, goal_views)
 
         def policy(obs, t, k):
             k_a, k_b = jax.random.split(k)
@@ -391,7 +397,7 @@ class GPIM:
         _, traj = rollout(self.env, s0, policy, k_roll, self.T)
         return (jax.tree_util.tree_map(lambda x: x[:, :B], traj), jax.tree_util.tree_map(lambda x: x[:, B:], traj))
 
-    def rollout_lockstep(self, mu_params, skill, theta_params, key, deterministic=False, s0=None):
+    def rollout_lockstep(self, mu_params, skill, theta_params, key, deterministic=False, s0=None, speed=None):
         """Step I and Step II of trajectory goals in one scan of T + 1 batched env steps.
 
         π_θ's step t follows g_t = Render(s_{t+1}), the state π_μ reaches at its step t; so
@@ -402,12 +408,12 @@ class GPIM:
         ``(s_0, s̃_0)`` batches (default s_0, s̃_0 ~ p_0: the env's s̃_0 must not depend on the
         goal, ``env.goal_free_reset``). Returns ``(mu_traj, theta_traj, goal_views [T, B, d])``."""
         k_mu, k_theta, k_roll = jax.random.split(key, 3)
-        B, T = skill.shape[0], self.T
+        B, T = skill.shape[-1], self.T
         if s0 is None:  # both batches in one vmapped reset (one copy of the env's reset to compile)
             keys = interleave(jax.random.split(k_mu, B), jax.random.split(k_theta, B))
             s_all = jax.vmap(self.env.reset)(keys)  # = reset_batch(env, k_mu, B), reset_batch(env, k_theta, B)
             s0 = tuple(jax.tree_util.tree_map(lambda x: deinterleave(x)[p], s_all) for p in (0, 1))
-        mu_pi = self.mu_policy(mu_params, skill, deterministic)
+        mu_pi = self.mu_policy(mu_params, skill, deterministic, speed)
         # The env step as a [2, B] nested vmap over (s_μ, s̃) stacked each step. Measured on an H200
         # (session 23, benchmarks.step_variants, N = 128, image goals): this rollout takes 0.77 s, against 1.18 s
         # for one vmap over the 2·B envs interleaved in the carry (sessions 9–22) and 1.04 s for a
@@ -476,12 +482,26 @@ class GPIM:
         x = jnp.swapaxes(x.reshape((T, s, B // s) + x.shape[2:]), 0, 1)  # [S, T, B/S, ...]
         return x.reshape((-1,) + x.shape[3:])
 
+    def switch_skills(self, skill, key):
+        """``config.skill_switch``: skills ``[B]`` -> a schedule ``[T, B]``: with probability
+        skill_switch an env's skill turns to ω' ~ p(ω) from a step τ ~ U{1..T-1} on."""
+        T, B = self.T, skill.shape[0]
+        k_on, k_new, k_tau = jax.random.split(key, 3)
+        switch = jax.random.bernoulli(k_on, self.config.skill_switch, (B,))
+        new = jax.random.randint(k_new, (B,), 0, self.config.num_skills)
+        tau = jnp.where(switch, jax.random.randint(k_tau, (B,), 1, max(T, 2)), T)
+        return jnp.where(jnp.arange(T)[:, None] < tau, skill, new).astype(skill.dtype)
+
+    def per_step(self, skill):
+        """Skills ``[B]`` (one per episode) or ``[T, B]`` (a schedule) as ``[T, B]``."""
+        return jnp.broadcast_to(skill if skill.ndim == 2 else skill[None], (self.T, skill.shape[-1]))
+
     def _items(self, traj: Trajectory, skill):
         T, B = traj.done.shape
         flat = self.flatten
         items = {
             "obs": flat(traj.obs),
-            "skill": flat(jnp.broadcast_to(skill[None], (T, B))),
+            "skill": flat(self.per_step(skill)),
             "action": flat(traj.action),
             "next_obs": flat(traj.next_obs),
             "next_view": flat(traj.next_view),
@@ -647,13 +667,14 @@ class GPIM:
         return pair, unstack(m)
 
     # -- Algorithm 1 ----------------------------------------------------------------------
-    def collect(self, state: GPIMState, skill: jax.Array, k_mu, k_theta, k_hold):
+    def collect(self, state: GPIMState, skill: jax.Array, k_mu, k_theta, k_hold, speed=None):
         """Steps I and II of one train step and the render between them: π_μ's rollouts with
         skills ``skill`` from s_0 ~ p_0, goals rendered from the states it reached, and π_θ's
         rollouts towards them from s̃_0 ~ p_0 (in lockstep, or beside the previous step's goals
         with ``overlap_rollouts``). Returns ``(mu_traj, theta_traj, theta_views, theta_skill,
         pending)``: π_θ's goals as views (what the goals were rendered from), their skills, and
-        the goals left for the next train step (``(None, None)`` unless overlapping)."""
+        the goals left for the next train step (``(None, None)`` unless overlapping). ``speed
+        [B]``: π_μ's action scale per env (``config.mu_speed_min``; None: 1)."""
 
         def envs(x, axis=0):  # the env axis split over the mesh (no-op on one device)
             return parallel.constrain_envs(x, self.mesh, axis)
@@ -661,24 +682,25 @@ class GPIM:
         if self.config.overlap_rollouts:
             # Step II of the previous iteration's goals runs beside this iteration's Step I
             theta_views, theta_skill = state.pending_goal_views, state.pending_skill
-            mu_traj, theta_traj = self.rollout_both(state.mu.params, skill, state.theta.params, theta_views, k_mu)
+            mu_traj, theta_traj = self.rollout_both(state.mu.params, skill, state.theta.params, theta_views, k_mu,
+                                                  speed=speed)
             mu_traj, theta_traj = envs(mu_traj, 1), envs(theta_traj, 1)
             pending = self.hold_out(self.goal_views_from(mu_traj), skill, k_hold)  # for the next iteration
         elif self.lockstep:
             # Step I, render g_t = Render(s_{t+1}), Step II: π_θ one env step behind π_μ, one scan
             mu_traj, theta_traj, theta_views = self.rollout_lockstep(
-                state.mu.params, skill, state.theta.params, k_mu
+                state.mu.params, skill, state.theta.params, k_mu, speed=speed
             )
             mu_traj, theta_traj, theta_views = envs(mu_traj, 1), envs(theta_traj, 1), envs(theta_views, 1)
             theta_skill = skill  # trajectory goals hold nothing out
             pending = (None, None)
         else:
             # Step I: π_μ from s_0 ~ p_0
-            mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu), 1)
+            mu_traj = envs(self.rollout_mu(state.mu.params, skill, k_mu, speed=speed), 1)
             # Render goals from the states π_μ reached
             goal_views = self.goal_views_from(mu_traj)
             theta_views, theta_skill = self.hold_out(goal_views, skill, k_hold)
-            theta_views, theta_skill = envs(theta_views, theta_views.ndim - 2), envs(theta_skill)  # [(T,) B, d]
+            theta_views, theta_skill = envs(theta_views, theta_views.ndim - 2), envs(theta_skill, theta_skill.ndim - 1)
             # Step II: π_θ from s̃_0 ~ p_0, conditioned on the rendered goals
             theta_traj = envs(self.rollout_theta(state.theta.params, theta_views, k_theta), 1)
             pending = (None, None)
@@ -740,9 +762,17 @@ class GPIM:
         k_hold = jax.random.fold_in(k_theta, 1)
 
         # 2. ω ~ p(ω)
-        skill = parallel.constrain_envs(jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills), self.mesh)
+        skill = jax.random.randint(k_skill, (cfg.num_envs,), 0, cfg.num_skills)
+        if cfg.skill_switch:  # some episodes switch to ω' at a random step: a [T, B] schedule
+            skill = self.switch_skills(skill, jax.random.fold_in(k_skill, 1))
+        skill = parallel.constrain_envs(skill, self.mesh, skill.ndim - 1)
+        speed = None  # π_μ's episodes at random speeds: actions scaled by c ~ U[mu_speed_min, 1]
+        if cfg.mu_speed_min < 1.0:
+            speed = parallel.constrain_envs(jax.random.uniform(
+                jax.random.fold_in(k_skill, 2), (cfg.num_envs,), minval=cfg.mu_speed_min, maxval=1.0), self.mesh)
         # Steps I and II: π_μ's rollouts, their goals, π_θ's rollouts towards them
-        mu_traj, theta_traj, theta_views, theta_skill, pending = self.collect(state, skill, k_mu, k_theta, k_hold)
+        mu_traj, theta_traj, theta_views, theta_skill, pending = self.collect(state, skill, k_mu, k_theta, k_hold,
+                                                                              speed)
 
         mu_buffer = buffer_add(state.mu_buffer, self.mu_items(mu_traj, skill))
         # (trajectory goals: g_t = Render(s_{t+1}), rendered from π_μ's next_obs at t)
@@ -756,7 +786,7 @@ class GPIM:
                                             state.env_steps, k_upd)
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
         metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
-                                                        skill[None],
+                                                        self.per_step(skill),
                                                         goalless_on=self.goalless_on(state.env_steps, skill)).mean()
         theta_on = self.goalless_on(state.env_steps, theta_skill)
         if cfg.theta_reward == "posterior":
@@ -764,7 +794,7 @@ class GPIM:
                 disc.params, self.disc_view(theta_traj.next_view), self.goal_disc_view(theta_views), theta_on).mean()
         else:
             metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
-                                                               theta_skill[None], goalless_on=theta_on).mean()
+                                                               self.per_step(theta_skill), goalless_on=theta_on).mean()
         metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
         if cfg.disc.ensemble > 1:
             metrics["disc_disagreement"] = self.disc.disagreement(
