@@ -187,9 +187,17 @@ def projection_pixels(view, low, high, image_size: int = IMAGE_SIZE):
 # steps, compile included) took 111 s, then 793 env steps/s; 640k env steps (200 train steps) ≈
 # 13.5 min of training plus ~3 min of compiles and evaluations. (With 2 ms × 20 physics steps and
 # MuJoCo's default solver iterations the same smoke ran at 379 env steps/s.)
+# Since session 35 the preset is the setting that follows the two parametric curves
+# (experiments/results/fetch/README.md, session 35; 3 seeds): K = 64 skills, a quarter of each
+# π_θ batch from π_μ's relabelled rollouts (theta_mu_share) and a quarter hindsight goals
+# (theta_hindsight), and π_μ's training episodes at random speeds (mu_speed_min 0.1), without
+# which π_θ moves at full speed whatever the goal and reads the goal's x barely at all.
 PRESET = {
     "goal_mode": "trajectory",
-    "num_skills": 10,
+    "num_skills": 64,
+    "theta_mu_share": 0.25,
+    "theta_hindsight": 0.25,
+    "mu_speed_min": 0.1,
     "num_envs": 16,
     "updates_per_step": 32,
     "buffer_size": 10_000,

@@ -50,6 +50,8 @@ def test_contract_and_registry(env):
     np.testing.assert_allclose(env.initial_grip, [1.342, 0.749, 0.573], atol=0.02)
     cfg = preset("fetch")
     assert cfg.goal_mode == "trajectory" and cfg.sac.hidden == 256
+    # the setting that follows the parametric curves (session 35)
+    assert (cfg.num_skills, cfg.theta_mu_share, cfg.theta_hindsight, cfg.mu_speed_min) == (64, 0.25, 0.25, 0.1)
 
 
 def test_jit_vmap_dtypes_no_retrace_view_and_direction(env):
