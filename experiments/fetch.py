@@ -1,6 +1,6 @@
 """Fetch follows the two user-specified curves (issue 4, item 3; the paper's Fig. 5 f).
 
-    python -m gpim_jax train --env fetch --run-dir RUN          # the CPU preset (~20 min here)
+    python -m gpim_jax train --env fetch --run-dir RUN          # the CPU preset (12–14 min here, two side by side)
     python -m experiments.fetch --run-dir RUN [--out DIR]
 
 For each curve of :mod:`experiments.fetch_curves` (spiral and helix, ``[1, 100, 3]`` gripper
