@@ -3,7 +3,8 @@
 # GPIM, a random policy and L2 on the same 50 π_μ goal trajectories (experiments.mujoco --eval-only).
 # From the repo root, with $OUT set and the wheels in .whl:
 #   bash experiments/sweeps/mujoco_gpu_par.sh ENV [ENV_STEPS] [TIME_LIMIT_S] [TRAIN FLAGS...]
-# (train flags go to both runs, e.g. --disc.time-input)
+# (train flags go to both runs, e.g. --disc.time-input; GPIM_FLAGS="..." adds flags to the GPIM run
+# only, e.g. GPIM_FLAGS="--theta-hindsight 0.25")
 # BASELINE=l2_state SIGMA=500 trains the paper's L2 Distance on whole observations instead of the
 # view-L2 baseline (theta_reward l2_state, experiments/l2_sigma.py gives σ).
 # The two runs share the GPU, so their wall times and env steps/s are upper bounds of one run's.
@@ -14,7 +15,7 @@ E=${1:-halfcheetah}; N=${2:-5120000}; LIMIT=${3:-420}; shift $(( $# < 3 ? $# : 3
 B=${BASELINE:-l2}
 [ "$B" = none ] || export XLA_PYTHON_CLIENT_MEM_FRACTION=0.45
 s=$(date +%s); mkdir -p $OUT/$E
-timeout $LIMIT python3 -m gpim_jax train --env $E --run-dir $OUT/$E/gpim --total-env-steps $N "$@" > $OUT/$E/gpim.log 2>&1 &
+timeout $LIMIT python3 -m gpim_jax train --env $E --run-dir $OUT/$E/gpim --total-env-steps $N ${GPIM_FLAGS:-} "$@" > $OUT/$E/gpim.log 2>&1 &
 if [ "$B" = l2_state ]; then BFLAGS="--theta-reward l2_state --l2-sigma ${SIGMA:-1.0}"; EFLAGS="--l2-state --l2-sigma ${SIGMA:-1.0}"
 else BFLAGS="--theta-reward l2"; EFLAGS="--l2"; fi
 if [ "$B" = none ]; then EFLAGS=""; RUNS=gpim; else RUNS="gpim $B"
