@@ -143,3 +143,19 @@ def test_fetch_table_mean_and_ci(tmp_path, capsys):
     assert t["gain_diagonal_per_run"] == [None, [0.1, 0.5, 0.9]]
     with pytest.raises(SystemExit, match="no fetch_curves.json"):
         fetch_table.main([str(tmp_path / "missing")])
+
+
+def test_paired_ratio_known_values():
+    """experiments.paired_ratio: the ratio of means, a bootstrap interval that holds it, the
+    fraction of goals where GPIM is closer, and an error for unpaired rows."""
+    from experiments.paired_ratio import paired_ratios
+
+    rows = {"gpim": {"per_goal": [1.0, 1.0, 2.0, 4.0]}, "random": {"per_goal": [2.0, 4.0, 4.0, 6.0]},
+            "same": {"per_goal": [1.0, 1.0, 2.0, 4.0]}}
+    r = paired_ratios(rows, n_boot=2000)
+    assert r["random"]["ratio"] == pytest.approx(8.0 / 16.0) and r["random"]["frac_closer"] == 1.0
+    lo, hi = r["random"]["ci95"]
+    assert lo < 0.5 < hi and hi < 1.0  # every resample has GPIM below random
+    assert r["same"]["ratio"] == 1.0 and r["same"]["ci95"] == [1.0, 1.0] and r["same"]["frac_closer"] == 0.0
+    with pytest.raises(ValueError, match="not paired"):
+        paired_ratios({"gpim": {"per_goal": [1.0]}, "random": {"per_goal": [1.0, 2.0]}})
