@@ -323,6 +323,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_unfused": {"fuse_updates": "off"},  # two SAC updates in a row instead of one vmapped pair
     "_plain": {"lockstep_rollouts": "off", "fuse_updates": "off"},  # neither (the step before both)
     "_overlap": {"overlap_rollouts": True, "lockstep_rollouts": "off"},  # π_θ on last step's goals
+    "_hindsight": {"theta_hindsight": 0.25, "disc": {"time_input": True}},  # the session-37 GPU preset's π_θ/q_φ
 }
 
 
@@ -339,12 +340,16 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, va
     from gpim_jax.config import on_accelerator, preset, with_overrides
 
     config = preset(s.gpim_env, accelerator=on_accelerator())
+    # Algorithm 1's step as every benchmark row since session 5 measured it: the halfcheetah GPU
+    # preset's π_θ hindsight relabelling and q_φ time input (session 37) are switched off here,
+    # so the rows stay comparable across sessions (the ``_hindsight`` suffix switches them on)
     return with_overrides(config, {
         "num_envs": n, "updates_per_step": updates_per_step, "goal_render": goal_render,
+        "theta_hindsight": 0.0,
         **VARIANTS[variant],
         "buffer_size": s.buffer_size, "steps_per_call": 1, "seed": s.seed,
         "sac": {"batch_size": s.batch_size, "hidden": s.hidden, "layers": s.layers},
-        "disc": {"hidden": s.hidden},
+        "disc": {"hidden": s.hidden, "time_input": False, **VARIANTS[variant].get("disc", {})},
     })
 
 

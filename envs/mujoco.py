@@ -278,10 +278,14 @@ class HalfCheetah(BraxGoalEnv):
     # on this CPU (session 7): metric II / random 1.16 → 0.72, 0.90 → 0.68, 0.77 → 0.97 on seeds
     # 0, 1, 2 (mean 0.94 → 0.79; below random on every seed only with the floor), so a weak gain
     # (experiments/results/halfcheetah/cpu_s7_floor/).
-    # The GPU preset keeps the config its figures were measured with (no floor) until the floor
-    # is measured there: `--disc.log-q-floor -5`.
+    # The GPU preset has no floor (never measured there). Since session 37 it has q_φ read the
+    # step index (disc.time_input) and relabels a quarter of π_θ's batch in hindsight
+    # (theta_hindsight 0.25): on one H100, seed 0, metric II 0.0104 → 0.00835 on π_μ's goals, 0.32×
+    # random and 0.46× the state-L2 baseline (session 20 without them: 0.54×, 0.67×); one seed,
+    # experiments/results/halfcheetah/gpu_s37_time_input_h25/ (its config.json is this preset).
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 4}, "disc": {**_MUJOCO_PRESET["disc"], "log_q_floor": -5.0}}
-    gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "log_q_floor": None}}
+    gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "log_q_floor": None, "time_input": True},
+                  "theta_hindsight": 0.25}
 
     def __init__(self, backend: str = "auto", episode_length: int = 50, template_reset: bool = True,
                  **brax_kwargs):

@@ -68,6 +68,20 @@ def skill_oracle_distance(gpim, state, goals: np.ndarray, skill, key=None) -> np
     return np.asarray(gpim.env.goal_distance(jnp.asarray(again), jnp.asarray(goals)).mean(-1))
 
 
+def run_configs(cfg, l2: bool = False, l2_state: bool = False, l2_sigma=None) -> dict:
+    """GPIM's config and the requested L2 baselines'. A baseline's π_θ is paid by L2 alone: no
+    hindsight rows, which carry q_φ's reward (halfcheetah's GPU preset has theta_hindsight 0.25
+    for GPIM's π_θ); everything else, π_μ and q_φ included, is GPIM's."""
+    runs = {"gpim": cfg}
+    plain = {"theta_hindsight": 0.0, "theta_hindsight_horizon": 0}
+    if l2:
+        runs["l2"] = with_overrides(cfg, {"theta_reward": "l2", **plain})
+    if l2_state:
+        sigma = {} if l2_sigma is None else {"l2_sigma": l2_sigma}
+        runs["l2_state"] = with_overrides(cfg, {"theta_reward": "l2_state", **sigma, **plain})
+    return runs
+
+
 def random_policy_distance(gpim, goals: np.ndarray, seed: int = GOAL_SEED + 1, s0=None) -> np.ndarray:
     """Metric II per goal of uniform random actions from fresh s̃_0 (or the given ``s0``, a batch
     of one env state per goal)."""
@@ -193,12 +207,7 @@ def main(argv=None) -> None:
         ap.error(str(e))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = {"gpim": cfg}
-    if args.l2:
-        runs["l2"] = with_overrides(cfg, {"theta_reward": "l2"})
-    if args.l2_state:
-        sigma = {} if args.l2_sigma is None else {"l2_sigma": args.l2_sigma}
-        runs["l2_state"] = with_overrides(cfg, {"theta_reward": "l2_state", **sigma})
+    runs = run_configs(cfg, args.l2, args.l2_state, args.l2_sigma)
     result = {"env": args.env, "device": str(jax.devices()[0].device_kind), "backend": jax.default_backend(),
               "overrides": overrides, "runs": {}}
     to_train = set(runs) if args.train is None else set(args.train.split(","))

@@ -163,6 +163,21 @@ def test_small_benchmark_in_process(tmp_path):
     assert "P1 GPIM state / Brax SAC" in table and "| 2 | brax_sac |" in table
 
 
+def test_gpim_rows_pin_the_algorithm_1_step_on_the_gpu_preset(monkeypatch):
+    """On an accelerator the halfcheetah preset has π_θ hindsight and q_φ time input (session
+    37); the benchmark's GPIM rows switch both off (comparable with earlier sessions' rows) unless
+    the ``_hindsight`` suffix asks for them."""
+    import gpim_jax.config as gc
+
+    monkeypatch.setattr(gc, "on_accelerator", lambda: True)
+    assert gc.preset("halfcheetah").theta_hindsight == 0.25 and gc.preset("halfcheetah").disc.time_input
+    hc = Settings(**{**TINY, "gpim_env": "halfcheetah"})
+    base, h = gpim_config(hc, 2, "state", 20), gpim_config(hc, 2, "state", 20, "_hindsight")
+    assert base.theta_hindsight == 0.0 and not base.disc.time_input and base.disc.hidden == hc.hidden
+    assert h.theta_hindsight == 0.25 and h.disc.time_input and h.disc.hidden == hc.hidden
+    assert base.num_envs == 2 and base.updates_per_step == 20 and split_mode("state_hindsight") == ("state", "_hindsight")
+
+
 def test_variant_configs_and_their_ratios_beside_the_default():
     """The ``_overlap`` / ``_plain`` rows' configs, and that P1 / P2 are the default config's
     ratio with the variants' reported beside it (rows made up: nothing compiles)."""

@@ -243,3 +243,24 @@ def test_one_gpim_train_step_on_halfcheetah_trajectory_image_goals(cheetah):
     assert state.theta_buffer.data["goal_view"].shape[-1] == 2  # views stored, images rendered on sampling
     assert all(np.isfinite(float(v)) for v in metrics.values()), metrics
     assert 0.0 <= float(metrics["delta_r"]) < 1.0
+
+
+def test_l2_baselines_drop_gpim_hindsight():
+    """experiments.mujoco's L2 baselines keep GPIM's config (π_μ, q_φ, the time input) but pay π_θ
+    by L2 alone: the GPU preset's hindsight rows (q_φ's reward) are off for them."""
+    import dataclasses
+
+    from experiments.mujoco import run_configs
+    from gpim_jax.config import preset
+
+    gpu = preset("halfcheetah", accelerator=True)
+    runs = run_configs(gpu, l2=True, l2_state=True, l2_sigma=500.0)
+    assert runs["gpim"] is gpu and gpu.theta_hindsight == 0.25
+    for name, reward in (("l2", "l2"), ("l2_state", "l2_state")):
+        c = runs[name]
+        assert c.theta_reward == reward and c.theta_hindsight == 0.0 and c.disc == gpu.disc
+        same = dataclasses.replace(c, theta_reward=gpu.theta_reward, theta_hindsight=gpu.theta_hindsight,
+                                   l2_sigma=gpu.l2_sigma)
+        assert same == gpu  # nothing else differs
+    assert runs["l2_state"].l2_sigma == 500.0 and runs["l2"].num_envs == gpu.num_envs
+    assert set(run_configs(gpu)) == {"gpim"}

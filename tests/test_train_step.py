@@ -156,6 +156,16 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     assert cpu.disc.log_q_floor == -5.0 and gpu.disc.log_q_floor is None
     assert gpu.disc.lr == cpu.disc.lr and gpu.disc.hidden == cpu.disc.hidden == 256
     assert preset("swimmer", accelerator=False).disc.log_q_floor is None
+    # the GPU preset is exactly the config whose item-2 figures the README reports (one GPU, so
+    # the run wrote data_shards 1 where the preset says 0: one per device)
+    import dataclasses
+    from pathlib import Path
+
+    from gpim_jax.checkpoint import read_config
+
+    measured = read_config(Path(__file__).parent.parent / "experiments/results/halfcheetah/gpu_s37_time_input_h25")
+    assert dataclasses.replace(gpu, data_shards=1) == measured
+    assert gpu.disc.time_input and gpu.theta_hindsight == 0.25 and not cpu.disc.time_input
 
 
 def test_overlapped_rollouts_follow_the_previous_steps_goals():
