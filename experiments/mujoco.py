@@ -69,9 +69,10 @@ def skill_oracle_distance(gpim, state, goals: np.ndarray, skill, key=None) -> np
 
 
 def run_configs(cfg, l2: bool = False, l2_state: bool = False, l2_sigma=None) -> dict:
-    """GPIM's config and the requested L2 baselines'. A baseline's π_θ is paid by L2 alone: no
-    hindsight rows, which carry q_φ's reward (halfcheetah's GPU preset has theta_hindsight 0.25
-    for GPIM's π_θ); everything else, π_μ and q_φ included, is GPIM's."""
+    """GPIM's config and the requested L2 baselines'. The baselines are plain L2 policies, as
+    every earlier baseline figure measured them: no hindsight relabelling (halfcheetah's GPU
+    preset has theta_hindsight 0.25 for GPIM's π_θ; in an L2 run those rows would be HER on the
+    L2 reward, a different baseline, not measured). Everything else, π_μ and q_φ included, is GPIM's."""
     runs = {"gpim": cfg}
     plain = {"theta_hindsight": 0.0, "theta_hindsight_horizon": 0}
     if l2:

@@ -246,8 +246,8 @@ def test_one_gpim_train_step_on_halfcheetah_trajectory_image_goals(cheetah):
 
 
 def test_l2_baselines_drop_gpim_hindsight():
-    """experiments.mujoco's L2 baselines keep GPIM's config (π_μ, q_φ, the time input) but pay π_θ
-    by L2 alone: the GPU preset's hindsight rows (q_φ's reward) are off for them."""
+    """experiments.mujoco's L2 baselines keep GPIM's config (π_μ, q_φ, the time input) and stay
+    plain L2: the GPU preset's hindsight relabelling is off for them, nothing else changes."""
     import dataclasses
 
     from experiments.mujoco import run_configs
@@ -258,7 +258,7 @@ def test_l2_baselines_drop_gpim_hindsight():
     assert runs["gpim"] is gpu and gpu.theta_hindsight == 0.25
     for name, reward in (("l2", "l2"), ("l2_state", "l2_state")):
         c = runs[name]
-        assert c.theta_reward == reward and c.theta_hindsight == 0.0 and c.disc == gpu.disc
+        assert c.theta_reward == reward and c.theta_hindsight == 0.0
         same = dataclasses.replace(c, theta_reward=gpu.theta_reward, theta_hindsight=gpu.theta_hindsight,
                                    l2_sigma=gpu.l2_sigma)
         assert same == gpu  # nothing else differs

@@ -16,8 +16,8 @@ B=${BASELINE:-l2}
 [ "$B" = none ] || export XLA_PYTHON_CLIENT_MEM_FRACTION=0.45
 s=$(date +%s); mkdir -p $OUT/$E
 timeout $LIMIT python3 -m gpim_jax train --env $E --run-dir $OUT/$E/gpim --total-env-steps $N ${GPIM_FLAGS:-} "$@" > $OUT/$E/gpim.log 2>&1 &
-# the baseline's π_θ is paid by L2 alone: no hindsight rows (they carry q_φ's reward; halfcheetah's
-# GPU preset has --theta-hindsight 0.25 for GPIM since session 37)
+# the baseline is plain L2, as every earlier baseline figure: no hindsight relabelling (halfcheetah's
+# GPU preset has --theta-hindsight 0.25 for GPIM since session 37; for L2 it would be HER on L2)
 if [ "$B" = l2_state ]; then BFLAGS="--theta-reward l2_state --l2-sigma ${SIGMA:-1.0} --theta-hindsight 0"; EFLAGS="--l2-state --l2-sigma ${SIGMA:-1.0}"
 else BFLAGS="--theta-reward l2 --theta-hindsight 0"; EFLAGS="--l2"; fi
 if [ "$B" = none ]; then EFLAGS=""; RUNS=gpim; else RUNS="gpim $B"
