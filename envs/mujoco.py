@@ -311,7 +311,14 @@ class Swimmer(BraxGoalEnv):
     view_low = (-1.5, -1.5)
     view_high = (1.5, 1.5)
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 3}}
-    gpu_preset = _MUJOCO_GPU_PRESET
+    # The GPU preset since session 38: q_φ reads the step index, a quarter of π_θ's batch is
+    # relabelled in hindsight, and the critic targets of both SACs are clipped to ±400 (sac.target_bound; on
+    # this CPU π_θ's critic loss reached 200–300 without it). On one H200, seed 0: metric II
+    # 0.0302 on π_μ's goals, 0.19× random and 0.39× the state-L2 baseline (session 22 without
+    # them: 0.23×, 0.68×); experiments/results/swimmer/gpu_s38_time_input_h25_tb/ (its
+    # config.json is this preset).
+    gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "time_input": True},
+                  "theta_hindsight": 0.25, "sac": {**_MUJOCO_GPU_PRESET["sac"], "target_bound": 400.0}}
 
     def __init__(self, backend: str = "auto", episode_length: int = 50, **brax_kwargs):
         # brax has no mjx swimmer: "auto" means generalized here, on GPU too

@@ -8,6 +8,10 @@
 prints, for each baseline, mean(GPIM) / mean(baseline), a 95% percentile interval of that ratio
 over goals resampled with replacement (the same goals for both, fixed seed), and the fraction of
 goals on which GPIM is closer. The interval is over goals of one run only, not over seeds.
+Given several results (one per seed), it also prints each policy's metric II and GPIM's ratio to
+each baseline as mean ± 95% Student-t half-width over the runs:
+
+    python -m experiments.paired_ratio RUN_SEED0/mujoco.json RUN_SEED1/mujoco.json RUN_SEED2/mujoco.json
 """
 from __future__ import annotations
 
@@ -37,20 +41,48 @@ def paired_ratios(metric_ii: dict, policy: str = "gpim", n_boot: int = 10_000, s
     return out
 
 
+def over_seeds(results: list[dict], policy: str = "gpim") -> dict:
+    """Over runs (``metric_II`` dicts, one per seed): {"metric_II": {name: [mean, ±]},
+    "ratio": {baseline: [mean, ±]}, "n": runs}; ± is the 95% Student-t half-width (0 for one run)."""
+    from experiments.fetch_table import mean_ci
+
+    names = [n for n in results[0] if all(n in r for r in results)]
+    if policy not in names:
+        raise ValueError(f"no {policy!r} row in every run; common rows are {names}")
+    mean = {n: [float(np.mean(r[n]["per_goal"])) for r in results] for n in names}
+    return {"n": len(results),
+            "metric_II": {n: list(mean_ci(v)) for n, v in mean.items()},
+            "ratio": {n: list(mean_ci(np.asarray(mean[policy]) / np.asarray(v)))
+                      for n, v in mean.items() if n != policy}}
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("result", help="an experiments.mujoco JSON (mujoco.json)")
+    p.add_argument("result", nargs="+", help="experiments.mujoco JSONs (mujoco.json), one per seed")
     p.add_argument("--policy", default="gpim")
     p.add_argument("--n-boot", type=int, default=10_000)
     args = p.parse_args(argv)
-    with open(args.result) as f:
-        rows = json.load(f)["metric_II"]
-    res = paired_ratios(rows, args.policy, args.n_boot)
-    for name, r in res.items():
-        print(f"{args.policy} / {name}: {r['ratio']:.3f}  (95% over goals {r['ci95'][0]:.3f}–{r['ci95'][1]:.3f}; "
-              f"closer on {r['frac_closer']:.0%} of goals)")
-    print(json.dumps(res))
-
+    runs = []
+    for path in args.result:
+        with open(path) as f:
+            runs.append(json.load(f)["metric_II"])
+    for path, rows in zip(args.result, runs):
+        if len(runs) > 1:
+            print(path)
+        res = paired_ratios(rows, args.policy, args.n_boot)
+        for name, r in res.items():
+            print(f"{args.policy} / {name}: {r['ratio']:.3f}  (95% over goals {r['ci95'][0]:.3f}–{r['ci95'][1]:.3f}; "
+                  f"closer on {r['frac_closer']:.0%} of goals)")
+        if len(runs) == 1:
+            print(json.dumps(res))
+    if len(runs) > 1:
+        seeds = over_seeds(runs, args.policy)
+        print(f"over {seeds['n']} runs (mean ± 95% Student-t half-width):")
+        for name, (m, h) in seeds["metric_II"].items():
+            print(f"  metric II {name}: {m:.4g} ± {h:.2g}")
+        for name, (m, h) in seeds["ratio"].items():
+            print(f"  {args.policy} / {name}: {m:.3f} ± {h:.3f}")
+        print(json.dumps(seeds))
 
 if __name__ == "__main__":
     main()

@@ -159,3 +159,30 @@ def test_paired_ratio_known_values():
     assert r["same"]["ratio"] == 1.0 and r["same"]["ci95"] == [1.0, 1.0] and r["same"]["frac_closer"] == 0.0
     with pytest.raises(ValueError, match="not paired"):
         paired_ratios({"gpim": {"per_goal": [1.0]}, "random": {"per_goal": [1.0, 2.0]}})
+
+
+def test_paired_ratio_over_seeds_known_values(tmp_path, capsys):
+    """Several runs: each policy's metric II and GPIM's ratios as mean ± 95% t half-width over runs."""
+    import json
+
+    import numpy as np
+
+    from experiments.paired_ratio import main, over_seeds
+
+    runs = [{"gpim": {"per_goal": [m, m]}, "random": {"per_goal": [2 * m, 2 * m]}, "l2_state": {"per_goal": [r, r]}}
+            for m, r in ((1.0, 4.0), (2.0, 4.0), (3.0, 4.0))]
+    s = over_seeds(runs)
+    assert s["n"] == 3 and s["ratio"]["random"] == pytest.approx([0.5, 0.0])
+    m, h = s["metric_II"]["gpim"]
+    assert m == pytest.approx(2.0) and h == pytest.approx(4.302653 / np.sqrt(3), rel=1e-5)  # t(.975, 2)·sd/√n, sd 1
+    assert s["ratio"]["l2_state"][0] == pytest.approx(0.5) and s["ratio"]["l2_state"][1] > 0
+    paths = []
+    for i, r in enumerate(runs):
+        paths.append(str(tmp_path / f"r{i}.json"))
+        with open(paths[-1], "w") as f:
+            json.dump({"metric_II": r}, f)
+    main(paths)
+    out = capsys.readouterr().out
+    assert "over 3 runs" in out and json.loads(out.strip().splitlines()[-1])["ratio"]["random"][0] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="no 'gpim' row"):
+        over_seeds([{"random": {"per_goal": [1.0]}}])

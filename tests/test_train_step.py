@@ -166,6 +166,11 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     measured = read_config(Path(__file__).parent.parent / "experiments/results/halfcheetah/gpu_s37_time_input_h25")
     assert dataclasses.replace(gpu, data_shards=1) == measured
     assert gpu.disc.time_input and gpu.theta_hindsight == 0.25 and not cpu.disc.time_input
+    # the swimmer's GPU preset likewise is the config of its item-2 run (session 38)
+    sw_cpu, sw_gpu = preset("swimmer", accelerator=False), preset("swimmer", accelerator=True)
+    measured = read_config(Path(__file__).parent.parent / "experiments/results/swimmer/gpu_s38_time_input_h25_tb")
+    assert dataclasses.replace(sw_gpu, data_shards=1) == measured
+    assert sw_gpu.sac.target_bound == 400.0 and sw_cpu.sac.target_bound is None and not sw_cpu.disc.time_input
 
 
 def test_overlapped_rollouts_follow_the_previous_steps_goals():
