@@ -312,11 +312,11 @@ class Swimmer(BraxGoalEnv):
     view_high = (1.5, 1.5)
     preset = {**_MUJOCO_PRESET, "encoder": {"z_dim": 3}}
     # The GPU preset since session 38: q_φ reads the step index, a quarter of π_θ's batch is
-    # relabelled in hindsight, and the critic targets of both SACs are clipped to ±400 (sac.target_bound; on
-    # this CPU π_θ's critic loss reached 200–300 without it). On one H200, seed 0: metric II
-    # 0.0302 on π_μ's goals, 0.19× random and 0.39× the state-L2 baseline (session 22 without
-    # them: 0.23×, 0.68×); experiments/results/swimmer/gpu_s38_time_input_h25_tb/ (its
-    # config.json is this preset).
+    # relabelled in hindsight, and the critic targets of both SACs are clipped to ±400
+    # (sac.target_bound; without it π_θ's Q ran away to ~1e4 on this CPU, sessions 10 and 36).
+    # On one H200, seed 0: metric II 0.0302 on π_μ's goals, 0.19× random and 0.39× the state-L2
+    # baseline (session 22 without them: 0.23×, 0.68×);
+    # experiments/results/swimmer/gpu_s38_time_input_h25_tb/ (its config.json is this preset).
     gpu_preset = {**_MUJOCO_GPU_PRESET, "disc": {**_MUJOCO_GPU_PRESET["disc"], "time_input": True},
                   "theta_hindsight": 0.25, "sac": {**_MUJOCO_GPU_PRESET["sac"], "target_bound": 400.0}}
 

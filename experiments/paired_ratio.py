@@ -84,5 +84,6 @@ def main(argv=None) -> None:
             print(f"  {args.policy} / {name}: {m:.3f} ± {h:.3f}")
         print(json.dumps(seeds))
 
+
 if __name__ == "__main__":
     main()
