@@ -29,4 +29,7 @@ for r in $RUNS; do grep -v -i "warn\|warp" $OUT/$E/$r.log | tail -n 3; done
 unset XLA_PYTHON_CLIENT_MEM_FRACTION
 python3 -m experiments.mujoco --env $E --out $OUT/$E --no-html $EFLAGS --eval-only --overrides "{\"total_env_steps\": $N}" 2>&1 | grep -v -i "warn\|warp" | tail -n 12
 echo "total: $(( $(date +%s)-s )) s"
-rm -rf $OUT/$E/*/checkpoints/*/ 2>/dev/null; ls $OUT/$E
+# the device returns only a few files per call: the runs' own files (config, history, summary,
+# curve; not the checkpoints) travel as one archive, runs.tgz
+rm -rf $OUT/$E/*/checkpoints 2>/dev/null
+(cd $OUT/$E && tar czf runs.tgz $RUNS && rm -rf $RUNS); ls $OUT/$E
