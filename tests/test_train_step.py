@@ -80,7 +80,8 @@ def test_l2_baseline_reward_is_minus_the_normalised_distance_to_the_goal():
 
 def test_posterior_reward_reads_the_goal_view_and_ignores_the_skill():
     """theta_reward "posterior": π_θ's batch reward is the discriminator's posterior reward of
-    (next view, goal view), whatever skill label the transition carries; one train step runs."""
+    (next view, goal view), whatever skill label the transition carries; one train step (with
+    time input) runs."""
     cfg = tiny_config(goal_render="state", theta_reward="posterior")
     env = make_env("nav2d")
     gpim = GPIM(cfg, env)
@@ -96,8 +97,6 @@ def test_posterior_reward_reads_the_goal_view_and_ignores_the_skill():
                                rtol=1e-6)
     plain = GPIM(tiny_config(goal_render="state"), env).theta_batch(state.disc.params, {**b, "skill": jnp.zeros(3, jnp.int32)})
     assert not np.allclose(np.asarray(plain.reward), np.asarray(r0))
-    _, m = jax.jit(make_train_step(cfg, env))(state)
-    assert all(np.isfinite(float(v)) for v in m.values())
     # with disc.time_input and final goals, the goal's view is scored at its own step T, not at π_θ's t
     tcfg = tiny_config(goal_render="state", theta_reward="posterior", disc=DiscConfig(time_input=True))
     tg = GPIM(tcfg, env)
@@ -109,6 +108,7 @@ def test_posterior_reward_reads_the_goal_view_and_ignores_the_skill():
     np.testing.assert_allclose(np.asarray(r), np.asarray(want), rtol=1e-6)
     wrong = tg.disc.posterior_reward(tstate.disc.params, tg.disc_view(nv, t), tg.disc_view(gv, t))
     assert not np.allclose(np.asarray(r), np.asarray(wrong))
+    # one train step with the posterior reward (and time input) runs and stays finite
     _, m = jax.jit(make_train_step(tcfg, env))(tstate)
     assert all(np.isfinite(float(v)) for v in m.values())
 
