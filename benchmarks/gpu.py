@@ -324,6 +324,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_plain": {"lockstep_rollouts": "off", "fuse_updates": "off"},  # neither (the step before both)
     "_overlap": {"overlap_rollouts": True, "lockstep_rollouts": "off"},  # π_θ on last step's goals
     "_hindsight": {"theta_hindsight": 0.25, "disc": {"time_input": True}},  # the session-37 GPU preset's π_θ/q_φ
+    "_flat": {"lockstep_layout": "flat"},  # the lockstep env step as one vmap over [2B] (session 38)
 }
 
 

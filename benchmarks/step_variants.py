@@ -5,7 +5,8 @@
 * ``rollout``: the lockstep rollout alone (Step I, render, Step II: T + 1 batched env steps of
   2·N envs), jitted, one warm-up call and ``--repeats`` timed calls, for each layout of
   ``ROLLOUTS``. ``head`` is ``GPIM.rollout_lockstep`` (since session 23 a ``[2, B]`` nested vmap
-  of env.step over (s_μ, s̃); until then it was ``interleaved``); the others compute the same trajectories
+  of env.step over (s_μ, s̃); until then it was ``interleaved``; ``flat`` is it with
+  ``lockstep_layout="flat"``); the others compute the same trajectories
   (``tests/test_step_variants.py`` checks that they agree) with another layout of the 2·N env
   states, except ``probe_nowhere``, which drops the freeze of π_θ's envs at i = 0 (a cost probe,
   not a correct rollout).
@@ -15,7 +16,7 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
 * ``update``: the whole train call (one train step, UTD 0.5 per policy by default) for each entry of
   ``--update-variants``: ``default``, ``unroll<k>`` (``update_unroll = k``), ``autotune0`` (the
   train call compiled with ``xla_gpu_autotune_level = 0``), or ``updates<n>`` (``updates_per_step
-  = n``, e.g. to split the call into rollout and update time).
+  = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``).
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
@@ -127,6 +128,14 @@ def _policy_axis_rollout(g: GPIM, mu_params, skill, theta_params, key, freeze: s
     return _finish(g, *outs)
 
 
+def rollout_flat(g: GPIM, mu_params, skill, theta_params, key):
+    """head with ``lockstep_layout="flat"``: the ``[2, B]`` stack reshaped to one ``[2B]`` vmap."""
+    import dataclasses
+
+    flat = GPIM(dataclasses.replace(g.config, lockstep_layout="flat"), g.env)
+    return flat.rollout_lockstep(mu_params, skill, theta_params, key)
+
+
 def rollout_pairs_mask(g, *a):
     return _policy_axis_rollout(g, *a, freeze="mask")
 
@@ -141,6 +150,7 @@ def rollout_probe_nowhere(g, *a):
 
 ROLLOUTS = {
     "head": rollout_head,
+    "flat": rollout_flat,
     "interleaved": rollout_interleaved,
     "pairs_mask": rollout_pairs_mask,
     "pairs_dus": rollout_pairs_dus,
@@ -204,6 +214,8 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
         overrides["updates_per_step"] = int(variant[len("updates"):])
     elif variant == "autotune0":
         options = {"xla_gpu_autotune_level": 0}
+    elif variant == "flat":
+        overrides["lockstep_layout"] = "flat"
     elif variant != "default":
         raise SystemExit(f"unknown update variant {variant!r}")
     g, config, env = make_gpim(n, overrides=overrides, small=small, goal_render=goal_render)
@@ -248,8 +260,8 @@ def main(argv=None):
         if r not in ROLLOUTS:
             p.error(f"unknown rollout variant {r!r}; known: {', '.join(ROLLOUTS)}")
     for v in a.update_variants.split(","):
-        if not re.fullmatch(r"default|autotune0|unroll[1-9][0-9]*|updates[0-9]+", v):
-            p.error(f"unknown update variant {v!r}; known: default, autotune0, unroll<k>, updates<n>")
+        if not re.fullmatch(r"default|autotune0|flat|unroll[1-9][0-9]*|updates[0-9]+", v):
+            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

@@ -343,6 +343,12 @@ class GPIMConfig:
     # with no lag, T + 1 sequential env steps per train step instead of 2T. "auto": on where it is
     # exact (trajectory goals, an env whose s̃_0 does not depend on the goal, overlap off).
     lockstep_rollouts: Literal["auto", "on", "off"] = "auto"
+    # How the lockstep rollout steps its 2·B envs: "nested", a [2, B] vmap of a vmap of env.step
+    # (measured fastest on an H200, session 23); "flat", the same [2, B] states reshaped (free:
+    # the same memory) to one [2B] batch for a single vmap, and back. Same trajectories. On this
+    # CPU the flat form lowers ~30% faster (the env step alone: 6.2 → 4.4 s, session 38); its
+    # GPU run time is not measured yet (benchmarks.gpu --goal-modes state,state_flat).
+    lockstep_layout: Literal["nested", "flat"] = "nested"
     # One vmapped SAC update for π_μ and π_θ per update step instead of two in a row (their
     # networks get one shape: the skill one-hot and the goal features are zero-padded to the same
     # width). Same results as two updates (same batches, rewards and keys); fewer, larger kernels
@@ -412,6 +418,10 @@ class GPIMConfig:
         _check(
             not (self.holdout_goals and self.goal_mode == "trajectory"),
             "holdout_goals needs goal_mode final",
+        )
+        _check(
+            self.lockstep_layout in ("nested", "flat"),
+            f"lockstep_layout must be nested or flat, got {self.lockstep_layout!r}",
         )
         _check(
             self.lockstep_rollouts in ("auto", "on", "off"),

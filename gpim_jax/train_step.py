@@ -414,11 +414,21 @@ class GPIM:
             s_all = jax.vmap(self.env.reset)(keys)  # = reset_batch(env, k_mu, B), reset_batch(env, k_theta, B)
             s0 = tuple(jax.tree_util.tree_map(lambda x: deinterleave(x)[p], s_all) for p in (0, 1))
         mu_pi = self.mu_policy(mu_params, skill, deterministic, speed)
-        # The env step as a [2, B] nested vmap over (s_μ, s̃) stacked each step. Measured on an H200
-        # (session 23, benchmarks.step_variants, N = 128, image goals): this rollout takes 0.77 s, against 1.18 s
-        # for one vmap over the 2·B envs interleaved in the carry (sessions 9–22) and 1.04 s for a
-        # [B, 2] carry stepped through a flat vmap; all three compute the same trajectories.
-        step_both = jax.vmap(jax.vmap(self.env.step))
+        # The env step over (s_μ, s̃) stacked each step as [2, B]. "nested" (default): a vmap of a
+        # vmap. Measured on an H200 (session 23, benchmarks.step_variants, N = 128, image goals):
+        # this rollout takes 0.77 s, against 1.18 s for one vmap over the 2·B envs interleaved in
+        # the carry (sessions 9–22) and 1.04 s for a [B, 2] carry stepped through a flat vmap; all
+        # three compute the same trajectories. "flat": the [2, B] stack reshaped to [2B] (the
+        # same memory) for one vmap, which traces and lowers faster (config.lockstep_layout).
+        if self.config.lockstep_layout == "flat":
+            step_flat = jax.vmap(self.env.step)
+
+            def step_both(s, a):
+                merge = lambda x: x.reshape((2 * B,) + x.shape[2:])  # noqa: E731
+                split = lambda x: x.reshape((2, B) + x.shape[1:])  # noqa: E731
+                return jax.tree_util.tree_map(split, step_flat(jax.tree_util.tree_map(merge, s), merge(a)))
+        else:
+            step_both = jax.vmap(jax.vmap(self.env.step))
         view = jax.vmap(self.env.goal_view)
 
         def step(carry, xs):

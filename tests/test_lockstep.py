@@ -62,6 +62,8 @@ def test_train_step_picks_lockstep_only_where_exact():
         tiny_config(lockstep_rollouts="on")
     with pytest.raises(ConfigError, match="lockstep_rollouts must be"):
         tiny_config(lockstep_rollouts="yes")
+    with pytest.raises(ConfigError, match="lockstep_layout must be nested or flat"):
+        tiny_config(lockstep_layout="interleaved")
 
 
 def test_lockstep_train_step_stores_mu_views_as_theta_goals():
