@@ -347,7 +347,8 @@ class GPIMConfig:
     # (measured fastest on an H200, session 23); "flat", the same [2, B] states reshaped (free:
     # the same memory) to one [2B] batch for a single vmap, and back. Same trajectories. On this
     # CPU the flat form lowers ~30% faster (the env step alone: 6.2 → 4.4 s, session 38); its
-    # GPU run time is not measured yet (benchmarks.gpu --goal-modes state,state_flat).
+    # GPU compile and run time are not measured yet (benchmarks/s38/flat_pair.sh), nor its cost
+    # with the env axis sharded over several devices (data_parallel), where the merge may move data.
     lockstep_layout: Literal["nested", "flat"] = "nested"
     # One vmapped SAC update for π_μ and π_θ per update step instead of two in a row (their
     # networks get one shape: the skill one-hot and the goal features are zero-padded to the same
