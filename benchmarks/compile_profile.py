@@ -1,12 +1,15 @@
 """Where a GPIM train call's compile time goes (issue 5, P4): lower + compile of its parts.
 
     python -m benchmarks.compile_profile [--env halfcheetah] [--backend mjx] [--envs 8]
-        [--parts reset,step,sac,train_call] [--env-kwargs '{"template_reset": false}']
+        [--parts reset,step,step_nested,sac,train_call] [--env-kwargs '{"template_reset": false}']
 
-Compiles, each on its own and ahead of time (``jit(...).lower(...).compile()``): the env's reset
-and step vmapped over 2·N envs (lockstep rolls both policies' envs as one batch), one SAC update
-of the env's GPIM config, and the whole train call (one train step); prints seconds per part as
-JSON. The parts overlap (the train call contains the others), so they do not add up; they say
+Compiles, each on its own and ahead of time (``jit(...).trace(...).lower().compile()``): the
+env's reset and step vmapped over 2·N envs (``step``: one vmap over the flat ``[2N]`` batch, as
+``lockstep_layout="flat"`` steps it; ``step_nested``: a vmap of a vmap over ``[2, N]``, as the
+default ``nested`` layout does), one SAC update of the env's GPIM config, and the whole train
+call (one train step); prints, per part, the seconds of tracing + lowering and of XLA's compile
+and the traced program's size (``eqns``: jaxpr equations, those of sub-jaxprs included), as
+JSON. Run each compared part in its own process when timing: JAX caches traces within one. The parts overlap (the train call contains the others), so they do not add up; they say
 which parts are expensive to compile. Small networks and update counts by default: the update
 count does not change the program (it is a scan), the widths change it little.
 """
@@ -27,16 +30,31 @@ from gpim_jax.sac import Obs, Transition
 from gpim_jax.train_step import GPIM, init_state, make_train_call
 
 
-PARTS = {"reset", "step", "sac", "train_call"}
+PARTS = {"reset", "step", "step_nested", "sac", "train_call"}
+
+
+def jaxpr_eqns(jaxpr) -> int:
+    """Equations of ``jaxpr``, counting those of the sub-jaxprs (scan / cond / jit bodies) too."""
+    n = 0
+    for eqn in jaxpr.eqns:
+        n += 1
+        for v in eqn.params.values():
+            for sub in v if isinstance(v, (tuple, list)) else (v,):
+                inner = getattr(sub, "jaxpr", sub)  # a ClosedJaxpr holds its Jaxpr in .jaxpr
+                if hasattr(inner, "eqns"):
+                    n += jaxpr_eqns(inner)
+    return n
 
 
 def timed_compile(fn, *args) -> dict:
     t0 = time.perf_counter()
-    lowered = jax.jit(fn).lower(*args)
+    traced = (fn if hasattr(fn, "trace") else jax.jit(fn)).trace(*args)
+    lowered = traced.lower()
     t1 = time.perf_counter()
     lowered.compile()
     t2 = time.perf_counter()
-    return {"lower_s": round(t1 - t0, 2), "compile_s": round(t2 - t1, 2), "total_s": round(t2 - t0, 2)}
+    return {"lower_s": round(t1 - t0, 2), "compile_s": round(t2 - t1, 2), "total_s": round(t2 - t0, 2),
+            "eqns": jaxpr_eqns(traced.jaxpr.jaxpr)}
 
 
 def main(argv=None) -> None:
@@ -46,7 +64,8 @@ def main(argv=None) -> None:
     ap.add_argument("--envs", type=int, default=8, help="envs per policy")
     ap.add_argument("--overrides", default="{}", help="JSON overrides of the env preset")
     ap.add_argument("--env-kwargs", default="{}", help='JSON keyword arguments of the env, e.g. \'{"template_reset": false}\'')
-    ap.add_argument("--parts", default="reset,step,sac,train_call", help="which parts to compile (comma-separated)")
+    ap.add_argument("--parts", default="reset,step,sac,train_call",
+                    help=f"which parts to compile (comma-separated, of {', '.join(sorted(PARTS))})")
     args = ap.parse_args(argv)
     parts = set(args.parts.split(","))
     if parts - PARTS:
@@ -73,6 +92,11 @@ def main(argv=None) -> None:
         states = jax.eval_shape(jax.vmap(env.reset), keys)
         actions = jnp.zeros((n2, env.action_size))
         out["step_2N"] = timed_compile(jax.vmap(env.step), states, actions)
+    if "step_nested" in parts:
+        states = jax.eval_shape(jax.vmap(env.reset), keys)
+        pair = lambda x: jax.ShapeDtypeStruct((2, args.envs) + x.shape[1:], x.dtype)  # noqa: E731
+        out["step_2xN_nested"] = timed_compile(jax.vmap(jax.vmap(env.step)), jax.tree_util.tree_map(pair, states),
+                                               jnp.zeros((2, args.envs, env.action_size)))
     state = init_state(cfg, env)
     batch_size = cfg.sac.batch_size
     obs = Obs(state=jnp.zeros((batch_size, env.observation_size)),
@@ -84,14 +108,8 @@ def main(argv=None) -> None:
     if "train_call" not in parts:
         print(json.dumps(out, indent=1))
         return
-    call = make_train_call(cfg, env, 1)
-    t0 = time.perf_counter()
-    lowered = call.lower(state)
-    t1 = time.perf_counter()
-    lowered.compile()
-    t2 = time.perf_counter()
-    out["train_call"] = {"lower_s": round(t1 - t0, 2), "compile_s": round(t2 - t1, 2), "total_s": round(t2 - t0, 2),
-                         "lockstep": gpim.lockstep, "fuse": gpim.fuse}
+    out["train_call"] = {**timed_compile(make_train_call(cfg, env, 1), state),
+                         "lockstep": gpim.lockstep, "lockstep_layout": cfg.lockstep_layout, "fuse": gpim.fuse}
     print(json.dumps(out, indent=1))
 
 

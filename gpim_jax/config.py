@@ -346,7 +346,8 @@ class GPIMConfig:
     # How the lockstep rollout steps its 2·B envs: "nested", a [2, B] vmap of a vmap of env.step
     # (measured fastest on an H200, session 23); "flat", the same [2, B] states reshaped (free:
     # the same memory) to one [2B] batch for a single vmap, and back. Same trajectories. On this
-    # CPU the flat form lowers ~30% faster (the env step alone: 6.2 → 4.4 s, session 38); its
+    # CPU the flat form lowers ~25% faster (the env step alone: 6.0 → 4.4 s, session 38,
+    # python -m benchmarks.compile_profile --parts step / --parts step_nested); its
     # GPU compile and run time are not measured yet (benchmarks/s38/flat_pair.sh), nor its cost
     # with the env axis sharded over several devices (data_parallel), where the merge may move data.
     lockstep_layout: Literal["nested", "flat"] = "nested"

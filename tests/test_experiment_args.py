@@ -186,3 +186,19 @@ def test_paired_ratio_over_seeds_known_values(tmp_path, capsys):
     assert "over 3 runs" in out and json.loads(out.strip().splitlines()[-1])["ratio"]["random"][0] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="no 'gpim' row"):
         over_seeds([{"random": {"per_goal": [1.0]}}])
+
+
+def test_compile_profile_counts_the_equations_of_nested_jaxprs():
+    """benchmarks.compile_profile's program size: a scan's body counts with the scan (1 + 2 + 1)."""
+    import jax
+    import jax.numpy as jnp
+
+    from benchmarks.compile_profile import jaxpr_eqns, timed_compile
+
+    def f(x):
+        return jax.lax.scan(lambda c, _: (jnp.sin(c) * 2.0, None), x, None, length=3)[0] + 1.0
+
+    assert jaxpr_eqns(jax.make_jaxpr(f)(1.0).jaxpr) == 4
+    row = timed_compile(f, 1.0)
+    assert row["eqns"] == 4 and row["total_s"] >= row["lower_s"] >= 0.0
+    assert jaxpr_eqns(jax.make_jaxpr(jax.vmap(f))(jnp.ones(3)).jaxpr) == 4  # vmap keeps the program's shape
