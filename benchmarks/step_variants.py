@@ -16,7 +16,8 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
 * ``update``: the whole train call (one train step, UTD 0.5 per policy by default) for each entry of
   ``--update-variants``: ``default``, ``unroll<k>`` (``update_unroll = k``), ``autotune0`` (the
   train call compiled with ``xla_gpu_autotune_level = 0``), or ``updates<n>`` (``updates_per_step
-  = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``).
+  = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``),
+``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40).
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
@@ -216,6 +217,8 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
         options = {"xla_gpu_autotune_level": 0}
     elif variant == "flat":
         overrides["lockstep_layout"] = "flat"
+    elif variant == "twin":
+        overrides["sac"] = {"stacked_critic": False}
     elif variant != "default":
         raise SystemExit(f"unknown update variant {variant!r}")
     g, config, env = make_gpim(n, overrides=overrides, small=small, goal_render=goal_render)
@@ -260,8 +263,8 @@ def main(argv=None):
         if r not in ROLLOUTS:
             p.error(f"unknown rollout variant {r!r}; known: {', '.join(ROLLOUTS)}")
     for v in a.update_variants.split(","):
-        if not re.fullmatch(r"default|autotune0|flat|unroll[1-9][0-9]*|updates[0-9]+", v):
-            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, unroll<k>, updates<n>")
+        if not re.fullmatch(r"default|autotune0|flat|twin|unroll[1-9][0-9]*|updates[0-9]+", v):
+            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, twin, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

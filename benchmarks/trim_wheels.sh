@@ -7,3 +7,26 @@
 mkdir -p .whl_gui
 for w in .whl/mujoco_studio-*.whl .whl/pyopengl-*.whl .whl/glfw-*.whl; do [ -e "$w" ] && mv "$w" .whl_gui/; done
 du -sh .whl
+# Session 40: the tracked tree grew to ~39 MB, so tree + .whl passed 64 MiB. mujoco_mjx's wheel
+# carries 6 MB of test models (test_data/barkour_v0, shadow_hand) that nothing here loads; repack
+# it without them (and without their RECORD lines, so pip's hash check has nothing to miss).
+python3 - <<'PY'
+import glob, os, zipfile
+drop = ("mujoco/mjx/test_data/barkour_v0/", "mujoco/mjx/test_data/shadow_hand/")
+for w in glob.glob(".whl/mujoco_mjx-*.whl"):
+    src = zipfile.ZipFile(w)
+    if not any(n.startswith(drop) for n in src.namelist()):
+        continue
+    tmp = w + ".tmp"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if info.filename.startswith(drop):
+                continue
+            data = src.read(info.filename)
+            if info.filename.endswith(".dist-info/RECORD"):
+                data = b"".join(l for l in data.splitlines(True) if not l.decode().startswith(drop))
+            dst.writestr(info, data)
+    src.close()
+    os.replace(tmp, w)
+PY
+du -sh .whl

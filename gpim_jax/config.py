@@ -47,6 +47,12 @@ class SACConfig:
     # one head per skill; for π_θ a goal that is an affine combination of trained goals (a held-out
     # code such as 11 = 10 + 01 − 00) gets the same combination of their outputs.
     goal_linear: bool = False
+    # The twin critic's two heads as one stacked network (networks.StackedTwinCritic: weights
+    # [2, ...], one batched matmul per layer for both heads) instead of two (TwinCritic). The same
+    # initial weights and function, fewer and larger kernels on a GPU; applies to plain MLP heads
+    # only (not goal_linear / object_attention, which keep TwinCritic). False: the layout of
+    # checkpoints written before session 40.
+    stacked_critic: bool = True
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the
     # objects of the state, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n on each object's features f_n

@@ -193,6 +193,31 @@ class TwinCritic(nn.Module):
         return jnp.stack([q1, q2], axis=0)
 
 
+class StackedTwinCritic(nn.Module):
+    """:class:`TwinCritic` (no ``split``) with the two heads' weights stacked on a leading axis of
+    2 (``params/heads/Dense_i/{kernel [2, in, out], bias [2, out]}``) and run as one ``nn.vmap``:
+    each layer of both heads is one batched matmul instead of two, and each weight one optimizer
+    leaf instead of two; on a GPU, where the SAC update is a chain of small kernels, that is fewer
+    kernels per update. The same function as TwinCritic on :func:`stack_twin_params` of its
+    parameters (``tests/test_stacked_critic.py``). Returns ``[2, batch]``."""
+
+    hidden: Sequence[int]
+
+    @nn.compact
+    def __call__(self, features, action):
+        x = jnp.concatenate([features, action], axis=-1)
+        heads = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True}, in_axes=None,
+                        out_axes=0, axis_size=2)
+        return heads(self.hidden, out=1, name="heads")(x)[..., 0]
+
+
+def stack_twin_params(params: dict) -> dict:
+    """TwinCritic's parameters (heads ``MLP_0``, ``MLP_1``) as StackedTwinCritic's: the same
+    weights, head i at index i of the leading axis."""
+    p = params["params"]
+    return {"params": {"heads": jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), p["MLP_0"], p["MLP_1"])}}
+
+
 class CategoricalActor(nn.Module):
     """π(a|features) over discrete actions: returns the logits ``[B, A]``."""
 

@@ -27,9 +27,11 @@ from gpim_jax.networks import (
     AttentionSpec,
     CategoricalActor,
     IdentityEncoder,
+    StackedTwinCritic,
     TanhGaussianActor,
     TwinCritic,
     TwinDiscreteCritic,
+    stack_twin_params,
     tanh_gaussian,
 )
 
@@ -115,7 +117,14 @@ class SAC:
                                  toward=toward)
 
     @property
-    def critic(self) -> TwinCritic:
+    def stacked_critic(self) -> bool:
+        """``sac.stacked_critic`` where it applies: plain MLP heads (no goal_linear / attention)."""
+        return bool(self.config.stacked_critic) and self.split is None and self.slots is None
+
+    @property
+    def critic(self) -> TwinCritic | StackedTwinCritic:
+        if self.stacked_critic:
+            return StackedTwinCritic((self.config.hidden,) * self.config.layers)
         return TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
 
     @property
@@ -170,6 +179,9 @@ class SAC:
     # -- the parts continuous and discrete SAC do differently ------------------------------
     def init_critic(self, key, features):
         action = jnp.zeros(features.shape[:1] + (self.action_size,), jnp.float32)
+        if self.stacked_critic:  # TwinCritic's initial weights, stacked: the same initial Q heads
+            twin = TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
+            return stack_twin_params(twin.init(key, features, action))
         return self.critic.init(key, features, action)
 
     def q_values(self, critic_params, features, action) -> jax.Array:

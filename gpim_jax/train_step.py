@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -754,16 +755,25 @@ class GPIM:
         times). A pure function of the learners and the two replay buffers, usable on its own.
         Returns ``(mu, theta, disc, metrics)``, each metric stacked over the updates."""
         cfg = self.config
+        layout = []  # the metrics' tree and dtypes, found when the loop body is traced
 
         def step(carry, k):
-            return self.learn_step(carry, k, mu_buffer, theta_buffer, env_steps)
+            carry, m = self.learn_step(carry, k, mu_buffer, theta_buffer, env_steps)
+            # the scalar metrics leave each trip as one vector: one write into the scan's output
+            # per update instead of one per metric (on a GPU, each write is a kernel)
+            leaves, tree = jax.tree_util.tree_flatten(m)
+            layout[:] = [tree, [jnp.result_type(x) for x in leaves]]
+            chex.assert_rank(leaves, 0)
+            return carry, jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves])
 
         keys = jax.random.split(key, cfg.updates_per_step)
         if self.fuse:
-            (pair, _, disc), upd_m = jax.lax.scan(step, (stack(mu, theta), None, disc), keys, unroll=cfg.update_unroll)
+            (pair, _, disc), packed = jax.lax.scan(step, (stack(mu, theta), None, disc), keys, unroll=cfg.update_unroll)
             mu, theta = unstack(pair)
         else:
-            (mu, theta, disc), upd_m = jax.lax.scan(step, (mu, theta, disc), keys, unroll=cfg.update_unroll)
+            (mu, theta, disc), packed = jax.lax.scan(step, (mu, theta, disc), keys, unroll=cfg.update_unroll)
+        tree, dtypes = layout
+        upd_m = jax.tree_util.tree_unflatten(tree, [packed[:, i].astype(d) for i, d in enumerate(dtypes)])
         return mu, theta, disc, upd_m
 
     def train_step(self, state: GPIMState):

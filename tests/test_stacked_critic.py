@@ -1,0 +1,111 @@
+"""The stacked twin critic (``sac.stacked_critic``, default on) is TwinCritic with its two heads'
+weights stacked: the same initial weights, the same Q values, the same SAC update; and the update
+loop's metrics, written as one packed vector per update, unpack to what each update returned."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs import make_env
+from gpim_jax.config import SACConfig
+from gpim_jax.networks import StackedTwinCritic, TwinCritic, stack_twin_params
+from gpim_jax.sac import SAC, Obs, Transition
+from gpim_jax.train_step import GPIM, init_state, make_train_step
+from tests.conftest import tiny_config
+
+
+def _close(a, b, tol=1e-5):
+    la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+    assert len(la) == len(lb)
+    for x, y in zip(la, lb):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=tol, atol=tol)
+
+
+def test_stacked_critic_computes_twin_critic():
+    k = jax.random.split(jax.random.PRNGKey(0), 3)
+    feat, act = jax.random.normal(k[0], (7, 5)), jax.random.uniform(k[1], (7, 2), minval=-1, maxval=1)
+    twin = TwinCritic((16, 16))
+    p = twin.init(k[2], feat, act)
+    sp = stack_twin_params(p)
+    assert sp["params"]["heads"]["Dense_0"]["kernel"].shape == (2, 7, 16)
+    np.testing.assert_array_equal(sp["params"]["heads"]["Dense_2"]["bias"][1], p["params"]["MLP_1"]["Dense_2"]["bias"])
+    q_twin, q_stack = twin.apply(p, feat, act), StackedTwinCritic((16, 16)).apply(sp, feat, act)
+    assert q_stack.shape == (2, 7)
+    np.testing.assert_allclose(q_stack, q_twin, rtol=1e-6, atol=1e-6)
+    assert float(jnp.abs(q_twin[0] - q_twin[1]).max()) > 1e-3  # two different heads, in order
+
+
+def _sac(stacked: bool) -> SAC:
+    return SAC(SACConfig(hidden=16, batch_size=8, learn_alpha=True, stacked_critic=stacked), action_size=2,
+               state_size=4)
+
+
+def _batch(key, b=8):
+    k = jax.random.split(key, 5)
+    obs = Obs(jax.random.normal(k[0], (b, 4)), jax.random.normal(k[1], (b, 3)))
+    nxt = Obs(jax.random.normal(k[2], (b, 4)), obs.goal)
+    return Transition(obs=obs, action=jax.random.uniform(k[3], (b, 2), minval=-1, maxval=1),
+                      reward=jax.random.normal(k[4], (b,)), discount=jnp.ones((b,)), next_obs=nxt)
+
+
+def test_stacked_sac_update_equals_twin_update():
+    plain, stacked = _sac(False), _sac(True)
+    assert stacked.stacked_critic and not plain.stacked_critic
+    obs = Obs(jnp.zeros((1, 4)), jnp.zeros((1, 3)))
+    s_plain, s_stack = plain.init(jax.random.PRNGKey(1), obs), stacked.init(jax.random.PRNGKey(1), obs)
+    # the same initial critic and target, stacked; the actor untouched
+    _close(s_stack.params["critic"], stack_twin_params(s_plain.params["critic"]), tol=0)
+    _close(s_stack.target_params["critic"], stack_twin_params(s_plain.target_params["critic"]), tol=0)
+    _close(s_stack.params["actor"], s_plain.params["actor"], tol=0)
+    for i in range(3):  # three updates: critic, target, actor, α and Adam moments all agree
+        tr, key = _batch(jax.random.PRNGKey(10 + i)), jax.random.PRNGKey(20 + i)
+        s_plain, m_plain = jax.jit(plain.update)(s_plain, tr, key)
+        s_stack, m_stack = jax.jit(stacked.update)(s_stack, tr, key)
+    _close(s_stack.params["critic"], stack_twin_params(s_plain.params["critic"]))
+    _close(s_stack.target_params["critic"], stack_twin_params(s_plain.target_params["critic"]))
+    _close(s_stack.params["actor"], s_plain.params["actor"])
+    _close(s_stack.log_alpha, s_plain.log_alpha)
+    _close(m_stack, m_plain)
+    mu_plain = s_plain.critic_opt_state[0].mu["critic"]
+    _close(s_stack.critic_opt_state[0].mu["critic"], stack_twin_params(mu_plain))
+    moved = s_stack.params["critic"]["params"]["heads"]["Dense_0"]["kernel"] - stack_twin_params(
+        plain.init(jax.random.PRNGKey(1), obs).params["critic"])["params"]["heads"]["Dense_0"]["kernel"]
+    assert float(jnp.abs(moved).max()) > 1e-4  # the updates moved the weights
+
+
+def test_stacked_critic_only_for_plain_heads():
+    cfg = SACConfig(hidden=16, goal_linear=True)
+    assert not SAC(cfg, action_size=2, state_size=4).stacked_critic
+    assert SAC(dataclasses.replace(cfg, goal_linear=False), action_size=2, state_size=4).stacked_critic
+
+
+def test_learn_metrics_unpack_to_each_updates():
+    """learn() packs each update's scalar metrics into one vector; unpacked, they are what
+    learn_step returned at each update (names, dtypes and values)."""
+    sac = tiny_config().sac.__class__(hidden=16, batch_size=8, learn_alpha=True)
+    fill = tiny_config(goal_render="state", goal_mode="trajectory", sac=sac, updates_per_step=0)
+    cfg = dataclasses.replace(fill, updates_per_step=3)
+    g = GPIM(cfg, make_env("nav2d"))
+    state, _ = jax.jit(make_train_step(fill, g.env))(init_state(cfg, g.env))
+    key = jax.random.PRNGKey(5)
+
+    @jax.jit
+    def both(state):
+        mu, theta, disc, m = g.learn(state.mu, state.theta, state.disc, state.mu_buffer, state.theta_buffer,
+                                     state.env_steps, key)
+        carry = (jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), state.mu, state.theta), None, state.disc) \
+            if g.fuse else (state.mu, state.theta, state.disc)
+        ms = []
+        for k in jax.random.split(key, cfg.updates_per_step):
+            carry, mk = g.learn_step(carry, k, state.mu_buffer, state.theta_buffer, state.env_steps)
+            ms.append(mk)
+        return m, jax.tree_util.tree_map(lambda *x: jnp.stack(x), *ms)
+
+    packed, each = both(state)
+    assert set(packed) == set(each) and len(packed) > 10
+    for name in each:
+        assert packed[name].shape == (3,) and packed[name].dtype == each[name].dtype, name
+        np.testing.assert_allclose(packed[name], each[name], rtol=1e-5, atol=1e-6, err_msg=name)
+    assert np.ptp(np.asarray(packed["mu/critic_loss"])) > 0  # three different updates
