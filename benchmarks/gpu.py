@@ -37,6 +37,11 @@ A failing part records its error and the run goes on. Parts that would start aft
 ``--time-budget-s`` are recorded as skipped. The JSON is rewritten after every measurement, so a
 run that is killed keeps what it measured. On a CPU-only JAX the defaults are a small version
 (``--small``); ``--full`` forces the GPU settings.
+
+``--xla-defaults``: every row of the process (brax SAC's too) runs under the XLA flags that
+``python -m gpim_jax`` sets on a GPU (``gpim_jax/xla_flags.py``: CUDA graphs as DAGs, the update
+loop inside the graph). XLA flags hold per process, so GPIM with them against brax SAC without
+them takes two processes (``--parts gpim --xla-defaults``, then ``--parts sac``).
 """
 
 from __future__ import annotations
@@ -681,6 +686,12 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> dict:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--xla-defaults" in argv:  # before parse_args, whose jax.default_backend() starts the backend
+        from gpim_jax.xla_flags import apply_gpu_defaults
+
+        argv.remove("--xla-defaults")
+        apply_gpu_defaults()  # every row of this process runs under them (recorded: device.xla_flags)
     s = parse_args(argv)
     print(f"[bench] {'small (CPU)' if s.small else 'full'} version: envs {list(s.envs)}, parts {list(s.parts)}, "
           f"budget {s.time_budget_s:.0f} s, out {s.out}", flush=True)

@@ -6,6 +6,8 @@
 
 ``train``'s defaults are the preset of the env named by ``--env`` (or, with ``--resume``, the run's
 saved config); every other flag overrides one field. Errors in the input are one line, exit 2.
+With a CUDA build of JAX it adds XLA's command-buffer settings to ``XLA_FLAGS`` (gpim_jax/xla_flags.py;
+``GPIM_XLA_DEFAULTS=0`` or your own setting of those flags keeps them off).
 """
 
 from __future__ import annotations
@@ -123,7 +125,9 @@ def main(argv: Optional[list[str]] = None) -> int:
             return 2
         return 0
     from gpim_jax.checkpoint import CheckpointError
+    from gpim_jax.xla_flags import apply_gpu_defaults
 
+    apply_gpu_defaults()  # on a GPU: CUDA graphs as DAGs (gpim_jax/xla_flags.py); before any computation
     try:
         COMMANDS[argv[0]](argv[1:])
     except (ValueError, CheckpointError, FileNotFoundError) as e:

@@ -51,7 +51,7 @@ class SACConfig:
     # [2, ...], one batched matmul per layer for both heads) instead of two (TwinCritic). The same
     # initial weights and function, fewer and larger kernels on a GPU; applies to plain MLP heads
     # only (not goal_linear / object_attention, which keep TwinCritic). False: the layout of
-    # checkpoints written before session 40.
+    # checkpoints written before session 40 (a saved config without this field reads as False).
     stacked_critic: bool = True
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the
@@ -496,7 +496,9 @@ class GPIMConfig:
     @staticmethod
     def from_json(text: str) -> "GPIMConfig":
         raw = json.loads(text)
-        raw["sac"] = SACConfig(**raw.get("sac", {}))
+        sac = dict(raw.get("sac", {}))
+        sac.setdefault("stacked_critic", False)  # runs saved before it existed: two critic networks
+        raw["sac"] = SACConfig(**sac)
         raw["disc"] = DiscConfig(**raw.get("disc", {}))
         raw["encoder"] = EncoderConfig(**raw.get("encoder", {}))
         raw.setdefault("data_shards", 1)  # runs saved before data_shards existed: one-block buffers

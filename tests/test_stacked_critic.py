@@ -109,3 +109,17 @@ def test_learn_metrics_unpack_to_each_updates():
         assert packed[name].shape == (3,) and packed[name].dtype == each[name].dtype, name
         np.testing.assert_allclose(packed[name], each[name], rtol=1e-5, atol=1e-6, err_msg=name)
     assert np.ptp(np.asarray(packed["mu/critic_loss"])) > 0  # three different updates
+
+
+def test_saved_configs_keep_their_critic_layout():
+    """A run saved before stacked_critic existed (its config.json has no such field) reads back
+    with the two-network critic its checkpoints hold; a new run's config keeps its value."""
+    import json
+
+    from gpim_jax.config import GPIMConfig
+
+    new = GPIMConfig()
+    assert new.sac.stacked_critic and GPIMConfig.from_json(new.to_json()).sac.stacked_critic
+    old = json.loads(new.to_json())
+    del old["sac"]["stacked_critic"]
+    assert GPIMConfig.from_json(json.dumps(old)).sac.stacked_critic is False

@@ -1,0 +1,63 @@
+"""XLA settings the CLI uses on a GPU: CUDA graphs built as a DAG of their kernels (independent
+kernels run at once) and the update loop itself inside the graph.
+
+GPIM's update loop is a chain of ~120 small kernels per update (two SAC updates, vmapped, and
+q_φ's step: batch 512, hidden 256) that each run a few µs, so on a GPU the loop is bound by kernel
+latency, not FLOPs. With these flags XLA's command buffers let independent kernels (the optimizer's
+per-leaf updates, q_φ's step beside the SAC step, the two buffers' samples) overlap. Measured on
+one H200 (session 40, ``bash benchmarks/s40/cmdbuf.sh``: N = 1024 state-goal train call, UTD 0.5):
+steady call 7.587 s with no flags, 5.667 s with these (−25%), compile unchanged (24.6 s).
+
+XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
+before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
+the user's ``XLA_FLAGS`` already sets either flag, or with ``GPIM_XLA_DEFAULTS=0``. The library
+functions never call it: only the command line (``python -m gpim_jax``) and the benchmarks that
+ask for it do.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from typing import MutableMapping, Optional
+
+GPU_FLAGS = (
+    "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT",
+    "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
+)
+_CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
+
+
+def has_cuda_plugin() -> bool:
+    """Whether a CUDA build of JAX is installed (its plugin can be imported), without importing it."""
+    for name in _CUDA_PLUGINS:
+        try:
+            if importlib.util.find_spec(name) is not None:
+                return True
+        except (ImportError, ValueError):
+            continue
+    return False
+
+
+def with_gpu_defaults(xla_flags: str, has_cuda: bool) -> str:
+    """``xla_flags`` with :data:`GPU_FLAGS` appended: only with CUDA, and only if the user's flags
+    set neither of them (their setting wins)."""
+    if not has_cuda:
+        return xla_flags
+    names = [f.split("=", 1)[0] for f in GPU_FLAGS]
+    if any(n in xla_flags for n in names):
+        return xla_flags
+    return " ".join(([xla_flags.strip()] if xla_flags.strip() else []) + list(GPU_FLAGS))
+
+
+def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None) -> str:
+    """Set ``XLA_FLAGS`` in ``environ`` (default ``os.environ``) to :func:`with_gpu_defaults` of it,
+    unless ``GPIM_XLA_DEFAULTS=0``. Returns the value it leaves."""
+    env = os.environ if environ is None else environ
+    current = env.get("XLA_FLAGS", "")
+    if env.get("GPIM_XLA_DEFAULTS", "1") == "0":
+        return current
+    new = with_gpu_defaults(current, has_cuda_plugin())
+    if new != current:
+        env["XLA_FLAGS"] = new
+    return new

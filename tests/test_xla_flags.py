@@ -1,0 +1,38 @@
+"""The XLA flags the CLI adds on a GPU: added only with CUDA, never over the user's own setting
+of them, not with GPIM_XLA_DEFAULTS=0; and the CLI applies them before it computes anything."""
+
+import gpim_jax.__main__ as cli
+from gpim_jax import xla_flags
+from gpim_jax.xla_flags import GPU_FLAGS, apply_gpu_defaults, with_gpu_defaults
+
+
+def test_with_gpu_defaults():
+    assert with_gpu_defaults("", has_cuda=False) == ""
+    assert with_gpu_defaults("--xla_dump_to=/tmp/d", has_cuda=False) == "--xla_dump_to=/tmp/d"
+    assert with_gpu_defaults("", has_cuda=True) == " ".join(GPU_FLAGS)
+    assert with_gpu_defaults(" --xla_dump_to=/tmp/d ", has_cuda=True) == "--xla_dump_to=/tmp/d " + " ".join(GPU_FLAGS)
+    own = "--xla_gpu_enable_command_buffer=FUSION"  # the user's setting of one flag: nothing added
+    assert with_gpu_defaults(own, has_cuda=True) == own
+    own = "--xla_gpu_command_buffer_scheduling_mode=SERIALIZE"
+    assert with_gpu_defaults(own, has_cuda=True) == own
+    assert any("CONCURRENT" in f for f in GPU_FLAGS) and any("WHILE" in f for f in GPU_FLAGS)
+
+
+def test_apply_gpu_defaults(monkeypatch):
+    monkeypatch.setattr(xla_flags, "has_cuda_plugin", lambda: True)
+    env = {"XLA_FLAGS": "--xla_dump_to=/tmp/d"}
+    assert apply_gpu_defaults(env) == env["XLA_FLAGS"] == "--xla_dump_to=/tmp/d " + " ".join(GPU_FLAGS)
+    assert apply_gpu_defaults(env) == env["XLA_FLAGS"]  # applying twice adds nothing
+    env = {"GPIM_XLA_DEFAULTS": "0"}
+    assert apply_gpu_defaults(env) == "" and "XLA_FLAGS" not in env
+    monkeypatch.setattr(xla_flags, "has_cuda_plugin", lambda: False)
+    env = {}
+    assert apply_gpu_defaults(env) == "" and env == {}
+
+
+def test_cli_applies_them_first(monkeypatch):
+    calls = []
+    monkeypatch.setattr(xla_flags, "apply_gpu_defaults", lambda environ=None: calls.append("flags"))
+    monkeypatch.setitem(cli.COMMANDS, "train", lambda argv: calls.append("train"))
+    assert cli.main(["train"]) == 0
+    assert calls == ["flags", "train"]
