@@ -17,7 +17,8 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
   ``--update-variants``: ``default``, ``unroll<k>`` (``update_unroll = k``), ``autotune0`` (the
   train call compiled with ``xla_gpu_autotune_level = 0``), or ``updates<n>`` (``updates_per_step
   = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``),
-``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40).
+``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40),
+``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of each other).
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
@@ -219,6 +220,8 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
         overrides["lockstep_layout"] = "flat"
     elif variant == "twin":
         overrides["sac"] = {"stacked_critic": False}
+    elif variant == "parallel":  # brax's SAC order and π_θ rewarded by q_φ before its step
+        overrides.update(parallel_disc=True, sac={"parallel_update": True})
     elif variant != "default":
         raise SystemExit(f"unknown update variant {variant!r}")
     g, config, env = make_gpim(n, overrides=overrides, small=small, goal_render=goal_render)
@@ -263,8 +266,8 @@ def main(argv=None):
         if r not in ROLLOUTS:
             p.error(f"unknown rollout variant {r!r}; known: {', '.join(ROLLOUTS)}")
     for v in a.update_variants.split(","):
-        if not re.fullmatch(r"default|autotune0|flat|twin|unroll[1-9][0-9]*|updates[0-9]+", v):
-            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, twin, unroll<k>, updates<n>")
+        if not re.fullmatch(r"default|autotune0|flat|twin|parallel|unroll[1-9][0-9]*|updates[0-9]+", v):
+            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, twin, parallel, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

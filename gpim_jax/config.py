@@ -118,6 +118,11 @@ class SACConfig:
     # too; the clip stops a critic that bootstraps from its own overestimates from running away
     # (measured on swimmer CPU runs: π_θ's Q at 9.7e3 where returns are below ~300).
     target_bound: Optional[float] = None
+    # brax SAC's order: the actor's loss reads the critic as it was before this update (not after
+    # its step), so the critic's and the actor's gradient steps do not depend on each other and a
+    # GPU may run them at once (with gpim_jax/xla_flags.py's command buffers). A different
+    # update, so default off until measured: neither its speed nor its learning is yet.
+    parallel_update: bool = False
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
@@ -374,6 +379,10 @@ class GPIMConfig:
     # used (1 when data_parallel is off). A run's numbers depend on S, not on the device count:
     # the same S on 1 or on S devices computes the same thing (up to float reduction order).
     data_shards: int = 0
+    # π_θ's rewards from q_φ as it was before its step in this update (as π_μ's are), not after
+    # it, so q_φ's step and the SAC steps do not depend on each other and a GPU may run them at
+    # once (see sac.parallel_update). A different update: default off until measured.
+    parallel_disc: bool = False
     sac: SACConfig = SACConfig()
     disc: DiscConfig = DiscConfig()
     encoder: EncoderConfig = EncoderConfig()

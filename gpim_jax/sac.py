@@ -246,8 +246,10 @@ class SAC:
         c_updates, critic_opt_state = self.optimizer.update(c_grads, state.critic_opt_state, enc_critic)
         enc_critic = optax.apply_updates(enc_critic, c_updates)
 
+        critic_for_actor = params["critic"] if cfg.parallel_update else enc_critic["critic"]
+
         def actor_loss(actor_params):
-            return self.actor_objective(actor_params, enc_critic["critic"], feat, alpha, k_pi)
+            return self.actor_objective(actor_params, critic_for_actor, feat, alpha, k_pi)
 
         (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
         a_updates, actor_opt_state = self.optimizer.update(a_grads, state.actor_opt_state, params["actor"])

@@ -719,7 +719,8 @@ class GPIM:
 
     def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps):
         """One update of the three learners on fresh replay batches: q_φ's SGD step on π_μ's
-        data, then π_μ's and π_θ's SAC updates, each rewarded by q_φ as it was before its step.
+        data, then π_μ's and π_θ's SAC updates: π_μ's rewards from q_φ before q_φ's step, π_θ's
+        from q_φ after it (before it too with ``parallel_disc``).
         ``carry`` is ``(mu, theta, disc)``; with ``fuse``, ``mu`` holds both SAC states stacked
         and ``theta`` is unused. Returns ``(carry, metrics)``."""
         cfg = self.config
@@ -729,7 +730,9 @@ class GPIM:
         on = self.goalless_on(env_steps, mb["skill"])  # disc.goalless_after
         mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
         # q_φ: one SGD step on π_μ's data only
+        disc_before = disc
         disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
+        reward_disc = disc_before if cfg.parallel_disc else disc  # the q_φ that rewards π_θ
         tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
         share_m = {}
         if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own episode's goal
@@ -737,9 +740,9 @@ class GPIM:
             tb, used = self.mu_as_theta(tb, mu_b)
             share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
         if cfg.theta_hindsight:  # the last rows: π_θ's own items, relabelled with its own rollout's goals
-            tb, used = self.hindsight(disc.params, tb)
+            tb, used = self.hindsight(reward_disc.params, tb)
             share_m["theta/hindsight_used"] = used.sum() / cfg.sac.batch_size
-        theta_tr = self.theta_batch(disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
+        theta_tr = self.theta_batch(reward_disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
         # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
         if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
             mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))

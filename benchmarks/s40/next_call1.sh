@@ -1,4 +1,4 @@
-# Issue 5, prepared in session 40, not yet run (~420 s): (1) that the CLI's flag detection finds
+# Issue 5, prepared in session 40, not yet run (~500 s): (1) that the CLI's flag detection finds
 # the GPU machine's CUDA plugin; (2) P1 at N = 2048, then 128, every row of the process (GPIM and
 # brax SAC) under the flags python -m gpim_jax sets (benchmarks.gpu --xla-defaults).
 . benchmarks/device_setup.sh
