@@ -157,19 +157,24 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     assert gpu.disc.lr == cpu.disc.lr and gpu.disc.hidden == cpu.disc.hidden == 256
     assert preset("swimmer", accelerator=False).disc.log_q_floor is None
     # the GPU preset is exactly the config whose item-2 figures the README reports (one GPU, so
-    # the run wrote data_shards 1 where the preset says 0: one per device)
+    # the run wrote data_shards 1 where the preset says 0: one per device; and it ran before
+    # sac.stacked_critic, whose stacked heads are the same function: tests/test_stacked_critic.py)
     import dataclasses
     from pathlib import Path
 
     from gpim_jax.checkpoint import read_config
 
+    def as_run(c):
+        return dataclasses.replace(c, data_shards=1, sac=dataclasses.replace(c.sac, stacked_critic=False))
+
     measured = read_config(Path(__file__).parent.parent / "experiments/results/halfcheetah/gpu_s37_time_input_h25")
-    assert dataclasses.replace(gpu, data_shards=1) == measured
+    assert gpu.sac.stacked_critic and not measured.sac.stacked_critic
+    assert as_run(gpu) == measured
     assert gpu.disc.time_input and gpu.theta_hindsight == 0.25 and not cpu.disc.time_input
     # the swimmer's GPU preset likewise is the config of its item-2 run (session 38)
     sw_cpu, sw_gpu = preset("swimmer", accelerator=False), preset("swimmer", accelerator=True)
     measured = read_config(Path(__file__).parent.parent / "experiments/results/swimmer/gpu_s38_time_input_h25_tb")
-    assert dataclasses.replace(sw_gpu, data_shards=1) == measured
+    assert as_run(sw_gpu) == measured
     assert sw_gpu.sac.target_bound == 400.0 and sw_cpu.sac.target_bound is None and not sw_cpu.disc.time_input
 
 
