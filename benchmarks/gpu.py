@@ -41,7 +41,10 @@ run that is killed keeps what it measured. On a CPU-only JAX the defaults are a 
 ``--xla-defaults``: every row of the process (brax SAC's too) runs under the XLA flags that
 ``python -m gpim_jax`` sets on a GPU (``gpim_jax/xla_flags.py``: CUDA graphs as DAGs, the update
 loop inside the graph). XLA flags hold per process, so GPIM with them against brax SAC without
-them takes two processes (``--parts gpim --xla-defaults``, then ``--parts sac``).
+them takes two processes (``--parts gpim --xla-defaults``, then ``--parts sac``), and
+``--combine A.json B.json --out C.json`` (no run; ``A.json:ROW,...`` keeps only those rows) puts
+their rows in one table with the ratios; it refuses runs of other settings or from another GPU
+kind or host CPU.
 """
 
 from __future__ import annotations
@@ -575,6 +578,40 @@ def run_benchmark(s: Settings, log: Callable[[str], None] = print, write: bool =
     return results
 
 
+# settings that only say which rows a run measured (or where it wrote them): runs may differ in these
+RUN_SHAPE = ("envs", "parts", "goal_modes", "raw_backends", "time_budget_s", "out", "p3_envs")
+
+
+def combine_results(runs: Sequence[dict], names: Sequence[str]) -> dict:
+    """Several runs of this benchmark, each its own process (XLA flags hold per process: e.g. GPIM
+    under ``--xla-defaults``, brax SAC without), as one result with the ratios over all their rows.
+    Refuses runs of other measurement settings, another GPU kind or another host CPU, and a row
+    measured twice. Each row gets ``source`` (its file) and ``xla_flags`` (its process's)."""
+    base = runs[0]
+    for r, name in zip(runs[1:], names[1:]):
+        for k in ("device_kind", "host_cpu_model"):
+            if r["device"].get(k) != base["device"].get(k):
+                raise ValueError(f"{name}: {k} {r['device'].get(k)!r} is not {names[0]}'s {base['device'].get(k)!r}")
+        diff = [k for k in base["settings"] if k not in RUN_SHAPE and r["settings"].get(k) != base["settings"][k]]
+        if diff:
+            raise ValueError(f"{name}: settings {', '.join(diff)} differ from {names[0]}'s")
+    rows = {}
+    for r, name in zip(runs, names):
+        for key, row in r["rows"].items():
+            if key in rows:
+                raise ValueError(f"row {key} is in {rows[key]['source']} and in {name}")
+            rows[key] = {**row, "source": name, "xla_flags": r["device"].get("xla_flags", "")}
+    out = {
+        "benchmark": "benchmarks.gpu", "combined_from": list(names), "date_utc": base["date_utc"],
+        "device": {**base["device"], "xla_flags": "per row"},
+        "settings": {**base["settings"], "envs": sorted({n for r in runs for n in r["settings"]["envs"]})},
+        "shims_needed": sorted({x for r in runs for x in r.get("shims_needed", [])}),
+        "rows": rows, "total_s": sum(r.get("total_s", 0) for r in runs),
+    }
+    out["ratios"] = compute_ratios(out)
+    return out
+
+
 def write_json(results: dict, path: str) -> None:
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     tmp = path + ".tmp"
@@ -625,6 +662,8 @@ def format_table(results: dict) -> str:
             note = (f"{r['goal_render']} goals {tuple(r['goal_shape'])}, {r['goal_mode']}; "
                     f"{r['updates_per_step']} updates/step; {r['calls']} call(s)"
                     + (f"; call needs {cm:.0f} MiB" if cm is not None else ""))
+        if "source" in r:  # a combined result: which run, under which XLA flags
+            note += f"; from {os.path.basename(r['source'])}, XLA_FLAGS {r['xla_flags'] or 'none'}"
         lines.append(f"| {n} | {name} | {_fmt(r['env_steps_per_s'])} | {_fmt(comp, '.1f')} | {_fmt(call, '.3f')} | "
                      f"{_fmt(utd, '.4g')} | {_fmt(peak)} | {note} |")
     rat = results.get("ratios") or compute_ratios(results)
@@ -672,6 +711,12 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
         else:
             typ = conv.get(name) or {"int": int, "float": float, "str": str}[str(f.type)]
             p.add_argument(flag, type=typ, default=None, help=f"default {f.default!r} (GPU)")
+    p.add_argument("--xla-defaults", action="store_true",
+                   help="run every row under the XLA flags python -m gpim_jax sets on a GPU (gpim_jax/xla_flags.py)")
+    p.add_argument("--combine", nargs="+", metavar="RUN.json[:ROW,...]",
+                   help="no run: the rows of these result files (one process each, same settings and machine; "
+                        ":ROW,... keeps only those rows, e.g. x.json:gpim_state/1024) as one table with their "
+                        "ratios, written to --out")
     a = p.parse_args(argv)
     small = a.small if a.small is not None else (not a.full and jax.default_backend() == "cpu")
     kw = Settings.small_defaults() if small else {}
@@ -690,8 +735,9 @@ def main(argv: Optional[Sequence[str]] = None) -> dict:
     if "--xla-defaults" in argv:  # before parse_args, whose jax.default_backend() starts the backend
         from gpim_jax.xla_flags import apply_gpu_defaults
 
-        argv.remove("--xla-defaults")
         apply_gpu_defaults()  # every row of this process runs under them (recorded: device.xla_flags)
+    if "--combine" in argv:
+        return combine_main(argv)
     s = parse_args(argv)
     print(f"[bench] {'small (CPU)' if s.small else 'full'} version: envs {list(s.envs)}, parts {list(s.parts)}, "
           f"budget {s.time_budget_s:.0f} s, out {s.out}", flush=True)
@@ -699,6 +745,34 @@ def main(argv: Optional[Sequence[str]] = None) -> dict:
     print()
     print(format_table(results))
     print(f"\nJSON: {s.out}")
+    return results
+
+
+def combine_main(argv: Sequence[str]) -> dict:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.gpu --combine")
+    p.add_argument("--combine", nargs="+", required=True)
+    p.add_argument("--out", default="")
+    a, _ = p.parse_known_args(argv)
+    runs, names = [], []
+    for spec in a.combine:  # PATH or PATH:ROW,ROW (only those rows of that run)
+        path, _, keep = spec.partition(":")
+        with open(path) as f:
+            run = json.load(f)
+        if keep:
+            missing = set(keep.split(",")) - set(run["rows"])
+            if missing:
+                raise SystemExit(f"error: {path} has no row {', '.join(sorted(missing))}")
+            run["rows"] = {k: v for k, v in run["rows"].items() if k in keep.split(",")}
+        runs.append(run)
+        names.append(path)
+    try:
+        results = combine_results(runs, names)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    print(format_table(results))
+    if a.out:
+        write_json(results, a.out)
+        print(f"\nJSON: {a.out}")
     return results
 
 

@@ -1,6 +1,7 @@
 """Issue 5: what the compiled GPIM train call launches per loop trip, read from XLA's optimized HLO.
 
-``python -m benchmarks.hlo_census --envs 1024 --updates 2560 --out X.json``
+``python -m benchmarks.hlo_census --envs 1024 --updates 2560 --out X.json [--hlo-out H.txt.gz] [--list]``
+(``--hlo-in H.txt.gz``: no compile, read a saved module; ``--list``: every op of the update loop)
 
 A device profile (``benchmarks.profile_step``) names kernels but not the code that made them; the
 optimized HLO does. This compiles ``benchmarks.gpu``'s state-goal train call, takes
@@ -107,7 +108,7 @@ def _called(rest: str, key: str):
     return m.group(1) if m else None
 
 
-def _kind(mod, name, shape, op, rest) -> str:
+def _kind(mod, op, rest) -> str:
     """What one top-level instruction runs as."""
     if op == "fusion":
         kind = (re.search(r"kind=(\w+)", rest) or [None, "?"])[1]
@@ -121,21 +122,27 @@ def _kind(mod, name, shape, op, rest) -> str:
     return op
 
 
-def census(mod: dict, comp: str) -> dict:
+def census(mod: dict, comp: str, listing: bool = False) -> dict:
     """Top-level instructions of ``comp`` that run as something, by kind, with the copies and
-    slice fusions listed (shape, source)."""
-    by_kind, moves = collections.Counter(), []
+    slice fusions listed (shape, source); with ``listing`` every such instruction, in order."""
+    by_kind, moves, every = collections.Counter(), [], []
     for name, shape, op, rest in mod["comps"].get(comp, []):
         if op in FREE:
             continue
-        k = _kind(mod, name, shape, op, rest)
+        k = _kind(mod, op, rest)
         by_kind[k] += 1
+        item = {"kind": k, "name": name, "shape": shape.split("{")[0], "source": source_of(mod, rest)}
         if k in ("copy", "slice fusion", "copy-start", "dynamic-slice", "slice"):
-            moves.append({"kind": k, "name": name, "shape": shape.split("{")[0], "source": source_of(mod, rest)})
-    return {"ops": sum(by_kind.values()), "by_kind": dict(by_kind.most_common()), "moves": moves}
+            moves.append(item)
+        if listing:
+            every.append(item)
+    out = {"ops": sum(by_kind.values()), "by_kind": dict(by_kind.most_common()), "moves": moves}
+    if listing:
+        out["listing"] = every
+    return out
 
 
-def while_loops(mod: dict) -> list:
+def while_loops(mod: dict, listing: bool = False) -> list:
     """Every while instruction: where it is, its trip count (if XLA knows it), its body's census."""
     out = []
     for comp, instrs in mod["comps"].items():
@@ -144,15 +151,15 @@ def while_loops(mod: dict) -> list:
                 continue
             body = _called(rest, "body")
             trip = re.search(r'"known_trip_count":\{"n":"(\d+)"', rest)
-            c = census(mod, body)
+            c = census(mod, body, listing)
             out.append({"while": name, "in": comp, "body": body, "trip_count": int(trip.group(1)) if trip else None,
                         "source": source_of(mod, rest), **c})
     return out
 
 
-def summarise(text: str, update_trips: int | None = None) -> dict:
+def summarise(text: str, update_trips: int | None = None, listing: bool = False) -> dict:
     mod = parse_hlo(text)
-    loops = while_loops(mod)
+    loops = while_loops(mod, listing)
     s = {"entry": census(mod, mod["entry"]), "loops": loops}
     if update_trips is not None:
         s["update_loop"] = next((l for l in loops if l["trip_count"] == update_trips), None)
@@ -171,6 +178,8 @@ def main(argv=None):
     p.add_argument("--moves", type=int, default=40, help="copies / slice fusions of the update loop printed")
     p.add_argument("--out", default="hlo_census.json")
     p.add_argument("--hlo-out", default="", help="also write the optimized HLO text here (.gz)")
+    p.add_argument("--hlo-in", default="", help="no compile: read this optimized HLO text (.gz from --hlo-out)")
+    p.add_argument("--list", action="store_true", help="print every op of the update loop (kind, shape, source)")
     a = p.parse_args(argv)
     import jax
 
@@ -179,22 +188,26 @@ def main(argv=None):
         k, v = kv.split("=", 1)
         overrides[k] = json.loads(v)
     g, config, env = make_gpim(a.envs, overrides=overrides or None, small=a.small)
-    state = init_state(config, env)
     t = time.perf_counter()
-    compiled = make_train_call(config, env, num_steps=1).lower(state).compile()
-    compile_s = time.perf_counter() - t
-    text = compiled.as_text()
+    if a.hlo_in:  # the same --envs / --updates / --override must say what it was compiled from
+        with gzip.open(a.hlo_in, "rt") as f:
+            text = f.read()
+    else:
+        text = make_train_call(config, env, num_steps=1).lower(init_state(config, env)).compile().as_text()
+    compile_s = None if a.hlo_in else time.perf_counter() - t
     if a.hlo_out:
         with gzip.open(a.hlo_out, "wt") as f:
             f.write(text)
     trips = config.updates_per_step // config.update_unroll
-    s = summarise(text, trips)
+    s = summarise(text, trips, a.list)
     s.update({"n": a.envs, "updates_per_step": config.updates_per_step, "update_unroll": config.update_unroll,
-              "overrides": overrides, "compile_s": compile_s, "device_kind": jax.devices()[0].device_kind,
+              "overrides": overrides, "compile_s": compile_s, "hlo_in": a.hlo_in or None,
+              "device_kind": None if a.hlo_in else jax.devices()[0].device_kind,
               "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")})
     with open(a.out, "w") as f:
         json.dump(s, f, indent=1)
-    print(f"N={a.envs} {jax.devices()[0].device_kind}: {len(s['loops'])} while loops; compile {compile_s:.1f} s")
+    where = f"from {a.hlo_in}" if a.hlo_in else f"{jax.devices()[0].device_kind}, compile {compile_s:.1f} s"
+    print(f"N={a.envs} ({where}): {len(s['loops'])} while loops")
     for l in sorted(s["loops"], key=lambda l: -(l["trip_count"] or 0)):
         print(f"  loop {l['while']} trips {l['trip_count']} in {l['in']}: {l['ops']} ops/trip  {l['source']}")
     u = s.get("update_loop")
@@ -202,6 +215,8 @@ def main(argv=None):
         print(f"no loop with {trips} trips (the update loop) found")
         return s
     print(f"update loop ({trips} trips): {u['ops']} ops per trip")
+    for o in u.get("listing", []):
+        print(f"  {o['name'][:36]:36s} {o['kind'][:22]:22s} {o['shape'][:36]:36s} {o['source'][:90]}")
     for k, v in u["by_kind"].items():
         print(f"  {v:5d}  {k}")
     moves = collections.Counter((m["kind"], m["source"]) for m in u["moves"])

@@ -12,6 +12,10 @@ duration per op name (top ``--top``), the device
 busy time against the wall time of the traced calls, and the events per update step. Writes
 ``DIR/profile.json`` and prints a table. The raw trace (large) stays in ``--trace-dir``. Each
 phase prints its time as it ends, so a run cut by a timeout shows how far it got.
+
+``python -m benchmarks.profile_step --diff FEWER/profile.json MORE/profile.json``: no run; from two
+profiles of the same call with fewer and more ``--updates``, the device events and busy time one
+update adds (per op name too) and the busy time of the rest of one call.
 """
 
 from __future__ import annotations
@@ -84,6 +88,40 @@ def summarise(trace_dir: str, top: int) -> dict:
     return summarise_xspace(files[-1], top)
 
 
+def per_update(small: dict, large: dict) -> dict:
+    """Two ``profile.json`` of the same train call (same N) with fewer and more updates per step:
+    what one update adds (device events, busy µs; per op name, for the ops in both tops) and the
+    device time of the rest of one call (its rollout etc.): busy − updates × busy per update."""
+    for k in ("n", "calls"):
+        if small.get(k) != large.get(k):
+            raise ValueError(f"the two profiles differ in {k}: {small.get(k)} against {large.get(k)}")
+    calls = small["calls"]
+    du = (large["updates_per_step"] - small["updates_per_step"]) * calls
+    if du <= 0:
+        raise ValueError("the second profile must have more updates per step than the first")
+    top_small = {r["name"]: r for r in small["top"]}
+    ops = [{"name": r["name"], "count": (r["count"] - top_small[r["name"]]["count"]) / du,
+            "us": (r["total_us"] - top_small[r["name"]]["total_us"]) / du}
+           for r in large["top"] if r["name"] in top_small]
+    busy = (large["busy_us"] - small["busy_us"]) / du
+    return {"updates": [small["updates_per_step"], large["updates_per_step"]], "n": small["n"],
+            "events_per_update": (large["events"] - small["events"]) / du, "busy_us_per_update": busy,
+            "rest_busy_s_per_call": (small["busy_us"] / calls - small["updates_per_step"] * busy) / 1e6,
+            "ops": sorted(ops, key=lambda o: -o["us"])}
+
+
+def _print_diff(paths, top):
+    small, large = (json.load(open(p)) for p in paths)
+    d = per_update(small, large)
+    print(f"N={d['n']}, updates {d['updates'][0]} -> {d['updates'][1]}: {d['events_per_update']:.1f} device events "
+          f"and {d['busy_us_per_update']:.1f} µs busy per update; the rest of one call: "
+          f"{d['rest_busy_s_per_call']:.3f} s busy")
+    print("| op (in both tops) | per update | µs per update |\n|---|---:|---:|")
+    for o in d["ops"][:top]:
+        print(f"| {o['name'][:70]} | {o['count']:.2f} | {o['us']:.2f} |")
+    return d
+
+
 def main(argv=None):
     from benchmarks.step_variants import make_gpim
     from gpim_jax.train_step import init_state, make_train_call
@@ -96,7 +134,11 @@ def main(argv=None):
     p.add_argument("--small", action="store_true")
     p.add_argument("--out", default="profile_step", help="folder of profile.json")
     p.add_argument("--trace-dir", default="/tmp/gpim_profile_trace", help="where the raw trace goes (large)")
+    p.add_argument("--diff", nargs=2, metavar=("FEWER.json", "MORE.json"),
+                   help="no run: per-update figures from two profile.json with fewer and more --updates")
     a = p.parse_args(argv)
+    if a.diff:
+        return _print_diff(a.diff, a.top)
     t0 = time.perf_counter()
 
     def progress(what):  # flushed at once: a run cut by a timeout still shows how far it got

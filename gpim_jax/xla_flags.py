@@ -44,8 +44,8 @@ def with_gpu_defaults(xla_flags: str, has_cuda: bool) -> str:
     set neither of them (their setting wins)."""
     if not has_cuda:
         return xla_flags
-    names = [f.split("=", 1)[0] for f in GPU_FLAGS]
-    if any(n in xla_flags for n in names):
+    names = {f.split("=", 1)[0] for f in GPU_FLAGS}
+    if names & {f.split("=", 1)[0] for f in xla_flags.split()}:
         return xla_flags
     return " ".join(([xla_flags.strip()] if xla_flags.strip() else []) + list(GPU_FLAGS))
 

@@ -244,3 +244,46 @@ def test_suite_compile_log_summary_known_values():
     assert (out["compiles"], out["large"], out["small"], out["repeated"]) == (4, 2, 2, 1)
     assert (out["compile_s"], out["large_s"], out["small_s"], out["repeated_s"]) == (3.9, 3.5, 0.4, 1.5)
     assert out["small_ms_each"] == 200.0 and out["by_name"]["jit_init"] == 3.5 and out["by_test"]["b"] == 1.9
+
+
+def test_combine_runs_of_one_machine(tmp_path):
+    """benchmarks.gpu --combine: rows of two processes (e.g. GPIM under XLA flags, brax SAC without)
+    give P1 over both, each row tagged with its run and flags; other settings, another GPU kind and
+    a row in both runs are refused; PATH:ROW keeps only that row."""
+    import dataclasses
+
+    from benchmarks.gpu import Settings, combine_main, combine_results
+
+    def run(rows, flags="", kind="H200", **settings):
+        st = {**dataclasses.asdict(Settings()), "gpim_backend": "mjx", "envs": [1024], **settings}
+        dev = {"platform": "gpu", "device_kind": kind, "jax": "0", "host_cpu_model": "cpu", "xla_flags": flags}
+        return {"date_utc": "x", "device": dev, "settings": st, "shims_needed": [], "rows": rows, "total_s": 1.0}
+
+    gpim = {"ok": True, "kind": "gpim", "env_steps_per_s": 18000.0, "compile_total_s": 25.0, "rows_before": [],
+            "steady_call_s": 5.7, "utd": 0.5, "goal_render": "state", "goal_shape": [2], "goal_mode": "trajectory",
+            "updates_per_step": 25600, "calls": 2}
+    sac = {"ok": True, "kind": "brax_sac", "env_steps_per_s": 12000.0, "rows_before": [], "utd": 0.5,
+           "plan": {"grad_updates_per_step": 512}, "time_to_first_eval_after_training_s": 1.0,
+           "env_steps_per_s_incl_eval": 1.0}
+    a = run({"gpim_state/1024": gpim}, flags="--f=1", parts=["gpim"])
+    b = run({"brax_sac/1024": sac}, parts=["sac"])
+    c = combine_results([a, b], ["a.json", "b.json"])
+    assert c["ratios"]["per_n"]["1024"]["P1"] == 1.5 and c["ratios"]["per_n"]["1024"]["P1_pass"]
+    assert c["rows"]["gpim_state/1024"]["xla_flags"] == "--f=1" and c["rows"]["brax_sac/1024"]["source"] == "b.json"
+    assert c["ratios"]["P4_cold_rows"] == {"gpim_state/1024": 25.0}
+    with pytest.raises(ValueError, match="utd"):
+        combine_results([a, run({"brax_sac/1024": sac}, utd=1.0)], ["a", "b"])
+    with pytest.raises(ValueError, match="device_kind"):
+        combine_results([a, run({"brax_sac/1024": sac}, kind="H100")], ["a", "b"])
+    with pytest.raises(ValueError, match="in a and in b"):
+        combine_results([a, run({"gpim_state/1024": gpim})], ["a", "b"])
+    # the CLI: a run with both rows, of which only GPIM's is kept, against the other run's brax SAC
+    both = run({"gpim_state/1024": gpim, "brax_sac/1024": {**sac, "env_steps_per_s": 16000.0}}, flags="--f=1")
+    for name, r in (("both.json", both), ("b.json", b)):
+        (tmp_path / name).write_text(json.dumps(r))
+    out = combine_main(["--combine", f"{tmp_path / 'both.json'}:gpim_state/1024", str(tmp_path / "b.json"),
+                        "--out", str(tmp_path / "c.json")])
+    assert out["ratios"]["per_n"]["1024"]["P1"] == 1.5 and set(out["rows"]) == {"gpim_state/1024", "brax_sac/1024"}
+    assert json.loads((tmp_path / "c.json").read_text())["ratios"]["per_n"]["1024"]["P1"] == 1.5
+    with pytest.raises(SystemExit, match="no row"):
+        combine_main(["--combine", f"{tmp_path / 'both.json'}:gpim_image/1024"])

@@ -67,6 +67,10 @@ def test_census_of_a_made_up_module():
     s = summarise(TEXT, update_trips=7)
     assert len(s["loops"]) == 1 and s["update_loop"]["trip_count"] == 7 and s["update_loop"]["ops"] == 4
     assert summarise(TEXT, update_trips=8)["update_loop"] is None
+    listed = summarise(TEXT, update_trips=7, listing=True)["update_loop"]["listing"]
+    assert [(o["name"], o["kind"]) for o in listed] == [("sl", "slice fusion"), ("ad", "fusion kLoop"), ("cp", "copy"),
+                                                        ("g", "custom-call __cublas$gemm")]
+    assert "listing" not in s["update_loop"]
 
 
 def _loop_ops(extra: bool) -> int:

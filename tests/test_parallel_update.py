@@ -12,7 +12,7 @@ from envs import make_env
 from gpim_jax.buffer import buffer_sample
 from gpim_jax.config import SACConfig
 from gpim_jax.sac import SAC, Obs
-from gpim_jax.train_step import GPIM, init_state, make_train_step
+from gpim_jax.train_step import GPIM, init_state, make_train_step, stack
 from tests.conftest import tiny_config
 from tests.test_stacked_critic import _batch, _close
 
@@ -49,7 +49,7 @@ def test_parallel_disc_rewards_theta_with_disc_before_its_step():
     g_par = GPIM(dataclasses.replace(fill, updates_per_step=1, parallel_disc=True), g_seq.env)
     state, _ = jax.jit(make_train_step(fill, g_seq.env))(init_state(fill, g_seq.env))
     key = jax.random.PRNGKey(7)
-    carry = (jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), state.mu, state.theta), None, state.disc)
+    carry = (stack(state.mu, state.theta), None, state.disc)
     out = {}
     for name, g in (("seq", g_seq), ("par", g_par)):
         assert g.fuse

@@ -36,3 +36,25 @@ def test_summarise_xspace_reads_the_stream_lines_of_device_planes(tmp_path):
                           "/device:GPU:0 XLA Ops": 1}
     assert summarise(str(tmp_path), top=2) == s  # the newest xplane under the trace folder
     assert "error" in summarise(str(tmp_path / "none"), top=2)
+
+
+def test_per_update_from_two_profiles():
+    """Known figures: 100 → 300 updates add 400 events and 1,000 µs busy, so 2 events and 5 µs per
+    update; the rest of a call is 900 − 100·5 = 400 µs; ops outside either top are left out."""
+    import pytest
+
+    from benchmarks.profile_step import per_update
+
+    small = {"n": 8, "calls": 1, "updates_per_step": 100, "events": 600, "busy_us": 900.0,
+             "top": [{"name": "gemm", "count": 100, "total_us": 300.0}, {"name": "roll", "count": 50, "total_us": 400.0}]}
+    large = {"n": 8, "calls": 1, "updates_per_step": 300, "events": 1000, "busy_us": 1900.0,
+             "top": [{"name": "gemm", "count": 300, "total_us": 900.0}, {"name": "roll", "count": 50, "total_us": 400.0},
+                     {"name": "new", "count": 5, "total_us": 1.0}]}
+    d = per_update(small, large)
+    assert d["events_per_update"] == 2.0 and d["busy_us_per_update"] == 5.0
+    assert abs(d["rest_busy_s_per_call"] - 400e-6) < 1e-12
+    assert d["ops"] == [{"name": "gemm", "count": 1.0, "us": 3.0}, {"name": "roll", "count": 0.0, "us": 0.0}]
+    with pytest.raises(ValueError, match="more updates"):
+        per_update(large, small)
+    with pytest.raises(ValueError, match="differ in n"):
+        per_update(small, {**large, "n": 16})

@@ -12,7 +12,7 @@ from envs import make_env
 from gpim_jax.config import SACConfig
 from gpim_jax.networks import StackedTwinCritic, TwinCritic, stack_twin_params
 from gpim_jax.sac import SAC, Obs, Transition
-from gpim_jax.train_step import GPIM, init_state, make_train_step
+from gpim_jax.train_step import GPIM, init_state, make_train_step, stack
 from tests.conftest import tiny_config
 
 
@@ -95,7 +95,7 @@ def test_learn_metrics_unpack_to_each_updates():
     def both(state):
         mu, theta, disc, m = g.learn(state.mu, state.theta, state.disc, state.mu_buffer, state.theta_buffer,
                                      state.env_steps, key)
-        carry = (jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), state.mu, state.theta), None, state.disc) \
+        carry = (stack(state.mu, state.theta), None, state.disc) \
             if g.fuse else (state.mu, state.theta, state.disc)
         ms = []
         for k in jax.random.split(key, cfg.updates_per_step):

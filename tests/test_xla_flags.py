@@ -15,6 +15,8 @@ def test_with_gpu_defaults():
     assert with_gpu_defaults(own, has_cuda=True) == own
     own = "--xla_gpu_command_buffer_scheduling_mode=SERIALIZE"
     assert with_gpu_defaults(own, has_cuda=True) == own
+    other = "--xla_gpu_enable_command_buffer_foo=1"  # another flag whose name starts the same: added
+    assert with_gpu_defaults(other, has_cuda=True) == other + " " + " ".join(GPU_FLAGS)
     assert any("CONCURRENT" in f for f in GPU_FLAGS) and any("WHILE" in f for f in GPU_FLAGS)
 
 
