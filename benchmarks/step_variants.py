@@ -18,7 +18,10 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
   train call compiled with ``xla_gpu_autotune_level = 0``), or ``updates<n>`` (``updates_per_step
   = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``),
 ``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40),
-``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of each other).
+``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of each other),
+``psac`` (``sac.parallel_update`` only), ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags``
+given to this compile as its options instead of through ``XLA_FLAGS``); parts join with ``+``
+(``parallel+unroll2``). A row that fails records its error and the others still run.
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
@@ -38,6 +41,7 @@ import numpy as np
 
 from gpim_jax.rollout import Trajectory
 from gpim_jax.train_step import GPIM, deinterleave, interleave, unstack
+from gpim_jax.xla_flags import GPU_FLAGS
 
 
 # -- rollout layouts ---------------------------------------------------------------------------
@@ -206,24 +210,43 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
+VARIANT_PART = r"default|autotune0|cmdopts|flat|twin|parallel|psac|unroll[1-9][0-9]*|updates[0-9]+"
+
+
+def compile_options(flags) -> dict:
+    """``--xla_name=value`` flags as a compile's options ``{"xla_name": "value"}``."""
+    return dict(f.lstrip("-").split("=", 1) for f in flags)
+
+
+def variant_settings(variant: str) -> tuple[dict, dict | None]:
+    """``(config overrides, compile options or None)`` of an update variant."""
+    overrides, options = {}, None
+    for part in variant.split("+"):  # e.g. "parallel+unroll2": each part's settings together
+        if part.startswith("unroll"):
+            overrides["update_unroll"] = int(part[len("unroll"):])
+        elif part.startswith("updates"):
+            overrides["updates_per_step"] = int(part[len("updates"):])
+        elif part == "autotune0":
+            options = {**(options or {}), "xla_gpu_autotune_level": 0}
+        elif part == "cmdopts":  # the command-buffer flags as this compile's options, not XLA_FLAGS
+            options = {**(options or {}), **compile_options(GPU_FLAGS)}
+        elif part == "flat":
+            overrides["lockstep_layout"] = "flat"
+        elif part == "twin":
+            overrides["sac"] = {**overrides.get("sac", {}), "stacked_critic": False}
+        elif part == "parallel":  # brax's SAC order and π_θ rewarded by q_φ before its step
+            overrides.update(parallel_disc=True, sac={**overrides.get("sac", {}), "parallel_update": True})
+        elif part == "psac":  # brax's SAC order only
+            overrides["sac"] = {**overrides.get("sac", {}), "parallel_update": True}
+        elif part != "default":
+            raise SystemExit(f"unknown update variant {variant!r}")
+    return overrides, options
+
+
 def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_render: str = "state") -> dict:
     from gpim_jax.train_step import init_state, make_train_call
 
-    overrides, options = {}, None
-    if variant.startswith("unroll"):
-        overrides["update_unroll"] = int(variant[len("unroll"):])
-    elif variant.startswith("updates"):
-        overrides["updates_per_step"] = int(variant[len("updates"):])
-    elif variant == "autotune0":
-        options = {"xla_gpu_autotune_level": 0}
-    elif variant == "flat":
-        overrides["lockstep_layout"] = "flat"
-    elif variant == "twin":
-        overrides["sac"] = {"stacked_critic": False}
-    elif variant == "parallel":  # brax's SAC order and π_θ rewarded by q_φ before its step
-        overrides.update(parallel_disc=True, sac={"parallel_update": True})
-    elif variant != "default":
-        raise SystemExit(f"unknown update variant {variant!r}")
+    overrides, options = variant_settings(variant)
     g, config, env = make_gpim(n, overrides=overrides, small=small, goal_render=goal_render)
     state = init_state(config, env)
     call = make_train_call(config, env, num_steps=1)
@@ -266,8 +289,9 @@ def main(argv=None):
         if r not in ROLLOUTS:
             p.error(f"unknown rollout variant {r!r}; known: {', '.join(ROLLOUTS)}")
     for v in a.update_variants.split(","):
-        if not re.fullmatch(r"default|autotune0|flat|twin|parallel|unroll[1-9][0-9]*|updates[0-9]+", v):
-            p.error(f"unknown update variant {v!r}; known: default, autotune0, flat, twin, parallel, unroll<k>, updates<n>")
+        if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
+            p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, flat, twin, "
+                    "parallel, psac, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
@@ -284,7 +308,14 @@ def main(argv=None):
         plan += [("update", int(n), v, lambda v, n: measure_update(v, n, a.calls, a.small, a.goal_render))
                  for n in a.update_envs.split(",") for v in a.update_variants.split(",")]
     for part, n, variant, measure in plan:
-        row = measure(variant, n)
+        try:
+            row = measure(variant, n)
+        except Exception as e:  # noqa: BLE001 - the error is the row; the other rows still run
+            row = {"part": part, "variant": variant, "n": n, "error": f"{type(e).__name__}: {e}"[:2000]}
+            rows.append(row)
+            print(f"{part:7s} N={n:5d} {variant:14s} failed: {row['error'][:300]}", flush=True)
+            save()
+            continue
         rows.append(row)
         call_s = row.get("mean_call_s", row.get("steady_call_s"))
         print(f"{part:7s} N={n:5d} {variant:14s} {call_s:.4f} s  {row['env_steps_per_s']:9.0f} steps/s  "

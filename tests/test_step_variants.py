@@ -4,6 +4,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from benchmarks import step_variants as sv
 from envs import make_env
@@ -46,3 +47,16 @@ def test_bad_variant_names_fail_before_anything_compiles(capsys):
             sv.main(args + ["--out", "/nonexistent/x.json"])
         assert e.value.code == 2
         assert "unknown" in capsys.readouterr().err
+
+
+def test_update_variant_parts_combine():
+    assert sv.variant_settings("default") == ({}, None)
+    over, opts = sv.variant_settings("parallel+unroll2+twin")
+    assert over == {"parallel_disc": True, "update_unroll": 2,
+                    "sac": {"parallel_update": True, "stacked_critic": False}} and opts is None
+    over, opts = sv.variant_settings("psac+cmdopts")
+    assert over == {"sac": {"parallel_update": True}}
+    assert opts == {"xla_gpu_command_buffer_scheduling_mode": "CONCURRENT",
+                    "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"}
+    with pytest.raises(SystemExit):
+        sv.main(["--update-variants", "parallel+fast", "--out", "/nonexistent/x.json"])
