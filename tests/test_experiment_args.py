@@ -116,6 +116,34 @@ def test_colour_shape_resume_refuses_a_run_it_cannot_continue(tmp_path, capsys):
     assert sorted(p.name for p in out.rglob("*")) == before and checkpoint.read_config(out) == started
 
 
+def test_colour_shape_resume_keeps_the_saved_critic_layout(tmp_path, monkeypatch):
+    """A run saved before ``sac.stacked_critic`` existed (two critic networks) resumes with its own
+    layout: the layout is not a config difference, and training continues with the saved one."""
+    import dataclasses
+
+    from experiments import colour_shape
+    from gpim_jax import checkpoint
+    from gpim_jax.config import merge_overrides, preset, with_overrides
+
+    started = with_overrides(preset("colour_shape"), merge_overrides(colour_shape.VARIANTS["main"], {}))
+    started = dataclasses.replace(started, sac=dataclasses.replace(started.sac, stacked_critic=False))
+    out = tmp_path / "run"
+    checkpoint.write_config(out, started)
+    (out / "checkpoints" / "100").mkdir(parents=True)
+    got = []
+
+    def fake_train(cfg, run_dir, resume=False):
+        got.append((cfg, resume))
+        raise SystemExit(0)
+
+    monkeypatch.setattr(colour_shape, "train", fake_train)
+    with pytest.raises(SystemExit) as e:
+        colour_shape.main(["--out", str(out), "--resume"])
+    assert e.value.code == 0 and got and got[0][1] is True
+    assert got[0][0].sac.stacked_critic is False
+    assert dataclasses.replace(got[0][0], data_shards=started.data_shards) == started
+
+
 def test_fetch_table_mean_and_ci(tmp_path, capsys):
     """experiments.fetch_table: mean ± the 95% Student-t half-width over seeds (a known value), the
     references from whichever run has them, and a one-line error for a missing result."""
