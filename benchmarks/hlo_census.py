@@ -9,7 +9,8 @@ optimized HLO does. This compiles ``benchmarks.gpu``'s state-goal train call, ta
 top-level instructions of its body that run as something (fusions, copies, library calls, nested
 loops; parameters, tuples, bitcasts and constants cost nothing) and lists the copies and pure
 slice fusions (on a GPU, contiguous ones run as device-to-device memcpys) with their shapes and
-the innermost line of our code they come from. The loop with ``updates_per_step / update_unroll``
+the innermost line of our code they come from, and the longest chain of them that depend on each
+other (``depth``: what bounds a trip where independent kernels overlap). The loop with ``updates_per_step / update_unroll``
 trips is the SAC/q_φ update loop: its body count is the kernels per update.
 """
 
@@ -136,10 +137,24 @@ def census(mod: dict, comp: str, listing: bool = False) -> dict:
             moves.append(item)
         if listing:
             every.append(item)
-    out = {"ops": sum(by_kind.values()), "by_kind": dict(by_kind.most_common()), "moves": moves}
+    out = {"ops": sum(by_kind.values()), "by_kind": dict(by_kind.most_common()), "moves": moves,
+           "depth": depth(mod, comp)}
     if listing:
         out["listing"] = every
     return out
+
+
+def depth(mod: dict, comp: str) -> int:
+    """The longest chain of instructions of ``comp`` that run as something, each reading the one
+    before it (free instructions pass their inputs' depth on). Where independent kernels may run at
+    once (command buffers as DAGs, CONCURRENT), one trip takes at least ``depth`` kernel latencies."""
+    instrs = mod["comps"].get(comp, [])
+    names = {i[0] for i in instrs}
+    d = {}
+    for name, shape, op, rest in instrs:  # HLO text lists each instruction after its operands
+        inputs = [n for n in re.findall(r"%([\w.\-]+)", rest) if n in names and n in d]
+        d[name] = (0 if op in FREE else 1) + max((d[n] for n in inputs), default=0)
+    return max(d.values(), default=0)
 
 
 def while_loops(mod: dict, listing: bool = False) -> list:
@@ -214,7 +229,7 @@ def main(argv=None):
     if u is None:
         print(f"no loop with {trips} trips (the update loop) found")
         return s
-    print(f"update loop ({trips} trips): {u['ops']} ops per trip")
+    print(f"update loop ({trips} trips): {u['ops']} ops per trip, {u['depth']} on its longest dependent chain")
     for o in u.get("listing", []):
         print(f"  {o['name'][:36]:36s} {o['kind'][:22]:22s} {o['shape'][:36]:36s} {o['source'][:90]}")
     for k, v in u["by_kind"].items():

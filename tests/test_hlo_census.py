@@ -71,6 +71,10 @@ def test_census_of_a_made_up_module():
     assert [(o["name"], o["kind"]) for o in listed] == [("sl", "slice fusion"), ("ad", "fusion kLoop"), ("cp", "copy"),
                                                         ("g", "custom-call __cublas$gemm")]
     assert "listing" not in s["update_loop"]
+    # depth: x → sl → ad and x → cp → g are two independent chains of 2; made one chain, 4
+    assert c["depth"] == 2
+    chained = TEXT.replace("%cp = f32[8]{0} copy(%x)", "%cp = f32[8]{0} copy(%ad)")
+    assert census(parse_hlo(chained), "body")["depth"] == 4
 
 
 def _loop_ops(extra: bool) -> int:
