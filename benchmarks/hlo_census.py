@@ -144,17 +144,33 @@ def census(mod: dict, comp: str, listing: bool = False) -> dict:
     return out
 
 
-def depth(mod: dict, comp: str) -> int:
+def longest_chain(mod: dict, comp: str) -> list:
     """The longest chain of instructions of ``comp`` that run as something, each reading the one
-    before it (free instructions pass their inputs' depth on). Where independent kernels may run at
-    once (command buffers as DAGs, CONCURRENT), one trip takes at least ``depth`` kernel latencies."""
+    before it (free instructions pass their inputs' chain on), as instruction names in order.
+    Where independent kernels may run at once (command buffers as DAGs, CONCURRENT), one trip
+    takes at least ``len(chain)`` kernel latencies."""
     instrs = mod["comps"].get(comp, [])
     names = {i[0] for i in instrs}
-    d = {}
+    d, prev = {}, {}
     for name, shape, op, rest in instrs:  # HLO text lists each instruction after its operands
         inputs = [n for n in re.findall(r"%([\w.\-]+)", rest) if n in names and n in d]
-        d[name] = (0 if op in FREE else 1) + max((d[n] for n in inputs), default=0)
-    return max(d.values(), default=0)
+        best = max(inputs, key=lambda n: d[n], default=None)
+        d[name] = (0 if op in FREE else 1) + (d[best] if best else 0)
+        prev[name] = best
+    if not d:
+        return []
+    runs = {i[0] for i in instrs if i[2] not in FREE}
+    chain, n = [], max(d, key=d.get)
+    while n is not None:
+        if n in runs:
+            chain.append(n)
+        n = prev[n]
+    return chain[::-1]
+
+
+def depth(mod: dict, comp: str) -> int:
+    """``len(longest_chain(mod, comp))``."""
+    return len(longest_chain(mod, comp))
 
 
 def while_loops(mod: dict, listing: bool = False) -> list:
@@ -195,6 +211,7 @@ def main(argv=None):
     p.add_argument("--hlo-out", default="", help="also write the optimized HLO text here (.gz)")
     p.add_argument("--hlo-in", default="", help="no compile: read this optimized HLO text (.gz from --hlo-out)")
     p.add_argument("--list", action="store_true", help="print every op of the update loop (kind, shape, source)")
+    p.add_argument("--chain", action="store_true", help="print the update loop's longest dependent chain of ops")
     a = p.parse_args(argv)
     import jax
 
@@ -230,6 +247,13 @@ def main(argv=None):
         print(f"no loop with {trips} trips (the update loop) found")
         return s
     print(f"update loop ({trips} trips): {u['ops']} ops per trip, {u['depth']} on its longest dependent chain")
+    if a.chain:
+        mod = parse_hlo(text)
+        info = {i[0]: i for i in mod["comps"][u["body"]]}
+        print(f"its longest dependent chain ({u['depth']}):")
+        for n in longest_chain(mod, u["body"]):
+            _, shape, op, rest = info[n]
+            print(f"  {n[:36]:36s} {_kind(mod, op, rest)[:22]:22s} {shape.split('{')[0][:36]:36s} {source_of(mod, rest)[:90]}")
     for o in u.get("listing", []):
         print(f"  {o['name'][:36]:36s} {o['kind'][:22]:22s} {o['shape'][:36]:36s} {o['source'][:90]}")
     for k, v in u["by_kind"].items():

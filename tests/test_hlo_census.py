@@ -4,7 +4,7 @@ with the scan's trip count and a body whose count moves with what the body does.
 import jax
 import jax.numpy as jnp
 
-from benchmarks.hlo_census import census, parse_hlo, summarise
+from benchmarks.hlo_census import census, longest_chain, parse_hlo, summarise
 
 TEXT = """HloModule m
 
@@ -75,6 +75,7 @@ def test_census_of_a_made_up_module():
     assert c["depth"] == 2
     chained = TEXT.replace("%cp = f32[8]{0} copy(%x)", "%cp = f32[8]{0} copy(%ad)")
     assert census(parse_hlo(chained), "body")["depth"] == 4
+    assert longest_chain(parse_hlo(chained), "body") == ["sl", "ad", "cp", "g"]
 
 
 def _loop_ops(extra: bool) -> int:
