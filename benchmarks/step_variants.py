@@ -19,7 +19,7 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
   = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``),
 ``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40),
 ``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of each other),
-``psac`` (``sac.parallel_update`` only), ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags``
+``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_update`` only), ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags``
 given to this compile as its options instead of through ``XLA_FLAGS``); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run.
 
@@ -210,7 +210,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|flat|twin|parallel|psac|unroll[1-9][0-9]*|updates[0-9]+"
+VARIANT_PART = r"default|autotune0|cmdopts|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
 
 
 def compile_options(flags) -> dict:
@@ -236,6 +236,8 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
             overrides["sac"] = {**overrides.get("sac", {}), "stacked_critic": False}
         elif part == "parallel":  # brax's SAC order and π_θ rewarded by q_φ before its step
             overrides.update(parallel_disc=True, sac={**overrides.get("sac", {}), "parallel_update": True})
+        elif part == "seq":  # the sequential order (the default before session 41)
+            overrides.update(parallel_disc=False, sac={**overrides.get("sac", {}), "parallel_update": False})
         elif part == "psac":  # brax's SAC order only
             overrides["sac"] = {**overrides.get("sac", {}), "parallel_update": True}
         elif part != "default":
@@ -291,7 +293,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, flat, twin, "
-                    "parallel, psac, unroll<k>, updates<n>")
+                    "parallel, seq, psac, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

@@ -58,5 +58,6 @@ def test_update_variant_parts_combine():
     assert over == {"sac": {"parallel_update": True}}
     assert opts == {"xla_gpu_command_buffer_scheduling_mode": "CONCURRENT",
                     "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"}
+    assert sv.variant_settings("seq")[0] == {"parallel_disc": False, "sac": {"parallel_update": False}}
     with pytest.raises(SystemExit):
         sv.main(["--update-variants", "parallel+fast", "--out", "/nonexistent/x.json"])
