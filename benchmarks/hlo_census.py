@@ -1,7 +1,8 @@
 """Issue 5: what the compiled GPIM train call launches per loop trip, read from XLA's optimized HLO.
 
 ``python -m benchmarks.hlo_census --envs 1024 --updates 2560 --out X.json [--hlo-out H.txt.gz] [--list]``
-(``--hlo-in H.txt.gz``: no compile, read a saved module; ``--list``: every op of the update loop)
+(``--hlo-in H.txt.gz``: no compile, read a saved module; ``--list``: every op of the update loop;
+``--chain``: its longest dependent chain)
 
 A device profile (``benchmarks.profile_step``) names kernels but not the code that made them; the
 optimized HLO does. This compiles ``benchmarks.gpu``'s state-goal train call, takes
@@ -10,8 +11,9 @@ top-level instructions of its body that run as something (fusions, copies, libra
 loops; parameters, tuples, bitcasts and constants cost nothing) and lists the copies and pure
 slice fusions (on a GPU, contiguous ones run as device-to-device memcpys) with their shapes and
 the innermost line of our code they come from, and the longest chain of them that depend on each
-other (``depth``: what bounds a trip where independent kernels overlap). The loop with ``updates_per_step / update_unroll``
-trips is the SAC/q_φ update loop: its body count is the kernels per update.
+other (``depth``: what bounds a trip where independent kernels overlap; ``--chain`` prints it).
+The loop with ``updates_per_step / update_unroll`` trips is the SAC/q_φ update loop: its body
+count is the kernels per update.
 """
 
 from __future__ import annotations

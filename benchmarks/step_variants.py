@@ -18,10 +18,11 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
   train call compiled with ``xla_gpu_autotune_level = 0``), or ``updates<n>`` (``updates_per_step
   = n``, e.g. to split the call into rollout and update time), ``flat`` (``lockstep_layout="flat"``),
 ``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40),
-``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of each other),
-``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_update`` only), ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags``
-given to this compile as its options instead of through ``XLA_FLAGS``); parts join with ``+``
-(``parallel+unroll2``). A row that fails records its error and the others still run.
+``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of
+each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_update`` only),
+``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags`` given to this compile as its
+options instead of through ``XLA_FLAGS``); parts join with ``+`` (``parallel+unroll2``). A row
+that fails records its error and the others still run.
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
