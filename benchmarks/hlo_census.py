@@ -139,8 +139,11 @@ def census(mod: dict, comp: str, listing: bool = False) -> dict:
             moves.append(item)
         if listing:
             every.append(item)
+    info = {i[0]: i for i in mod["comps"].get(comp, [])}
+    chain = [{"kind": _kind(mod, info[n][2], info[n][3]), "name": n, "shape": info[n][1].split("{")[0],
+              "source": source_of(mod, info[n][3])} for n in longest_chain(mod, comp)]
     out = {"ops": sum(by_kind.values()), "by_kind": dict(by_kind.most_common()), "moves": moves,
-           "depth": depth(mod, comp)}
+           "depth": len(chain), "chain": chain}
     if listing:
         out["listing"] = every
     return out
@@ -168,11 +171,6 @@ def longest_chain(mod: dict, comp: str) -> list:
             chain.append(n)
         n = prev[n]
     return chain[::-1]
-
-
-def depth(mod: dict, comp: str) -> int:
-    """``len(longest_chain(mod, comp))``."""
-    return len(longest_chain(mod, comp))
 
 
 def while_loops(mod: dict, listing: bool = False) -> list:
@@ -249,15 +247,15 @@ def main(argv=None):
         print(f"no loop with {trips} trips (the update loop) found")
         return s
     print(f"update loop ({trips} trips): {u['ops']} ops per trip, {u['depth']} on its longest dependent chain")
-    if a.chain:
-        mod = parse_hlo(text)
-        info = {i[0]: i for i in mod["comps"][u["body"]]}
-        print(f"its longest dependent chain ({u['depth']}):")
-        for n in longest_chain(mod, u["body"]):
-            _, shape, op, rest = info[n]
-            print(f"  {n[:36]:36s} {_kind(mod, op, rest)[:22]:22s} {shape.split('{')[0][:36]:36s} {source_of(mod, rest)[:90]}")
-    for o in u.get("listing", []):
+    def show(o):
         print(f"  {o['name'][:36]:36s} {o['kind'][:22]:22s} {o['shape'][:36]:36s} {o['source'][:90]}")
+
+    if a.chain:
+        print(f"its longest dependent chain ({u['depth']}):")
+        for o in u["chain"]:
+            show(o)
+    for o in u.get("listing", []):
+        show(o)
     for k, v in u["by_kind"].items():
         print(f"  {v:5d}  {k}")
     moves = collections.Counter((m["kind"], m["source"]) for m in u["moves"])

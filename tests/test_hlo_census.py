@@ -76,6 +76,8 @@ def test_census_of_a_made_up_module():
     chained = TEXT.replace("%cp = f32[8]{0} copy(%x)", "%cp = f32[8]{0} copy(%ad)")
     assert census(parse_hlo(chained), "body")["depth"] == 4
     assert longest_chain(parse_hlo(chained), "body") == ["sl", "ad", "cp", "g"]
+    assert [o["name"] for o in census(parse_hlo(chained), "body")["chain"]] == ["sl", "ad", "cp", "g"]
+    assert census(parse_hlo(chained), "body")["chain"][0]["source"] == "sac.py:42 (update)"
 
 
 def _loop_ops(extra: bool) -> int:
