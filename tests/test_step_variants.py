@@ -61,3 +61,20 @@ def test_update_variant_parts_combine():
     assert sv.variant_settings("seq")[0] == {"parallel_disc": False, "sac": {"parallel_update": False}}
     with pytest.raises(SystemExit):
         sv.main(["--update-variants", "parallel+fast", "--out", "/nonexistent/x.json"])
+
+
+def test_a_failed_row_records_its_error_and_the_rest_run(tmp_path, monkeypatch):
+    import json
+
+    def measure(variant, n, calls, small=False, goal_render="state"):
+        if variant == "cmdopts":
+            raise RuntimeError("options rejected")
+        return {"part": "update", "variant": variant, "n": n, "steady_call_s": 1.0, "env_steps_per_s": 2.0,
+                "lower_s": 0.0, "compile_s": 0.0, "call_s": [1.0]}
+
+    monkeypatch.setattr(sv, "measure_update", measure)
+    out = tmp_path / "sv.json"
+    rows = sv.main(["--parts", "update", "--update-envs", "4", "--update-variants", "cmdopts,seq", "--out", str(out)])
+    assert [r["variant"] for r in rows] == ["cmdopts", "seq"]
+    assert rows[0]["error"] == "RuntimeError: options rejected" and rows[1]["steady_call_s"] == 1.0
+    assert json.loads(out.read_text())["rows"] == rows
