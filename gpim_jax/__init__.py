@@ -6,11 +6,12 @@ Public API::
     from gpim_jax import SAC, SACConfig, Obs, Transition          # reusable SAC
     from gpim_jax import Discriminator, DiscConfig                 # q_φ(ω|s)
     from gpim_jax import buffer_init, buffer_add, buffer_sample    # pure ring buffer
+    from gpim_jax import buffer_indices, buffer_take               # sample = take(indices)
     from gpim_jax import train, load_run, make_evaluate            # host loop, runs, metrics
 """
 
 from envs import ENV_NAMES, make_env
-from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
+from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_indices, buffer_init, buffer_sample, buffer_take
 from gpim_jax.config import ConfigError, DiscConfig, EncoderConfig, GPIMConfig, SACConfig, preset
 from gpim_jax.discriminator import Discriminator, DiscState
 from gpim_jax.evaluate import final_distance, make_evaluate, make_evaluate_skills, trajectory_distance
@@ -20,6 +21,7 @@ from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call, ma
 
 __all__ = [
     "ENV_NAMES", "make_env", "ReplayBuffer", "buffer_add", "buffer_init", "buffer_sample",
+    "buffer_indices", "buffer_take",
     "ConfigError", "DiscConfig", "EncoderConfig", "GPIMConfig", "SACConfig", "preset",
     "Discriminator", "DiscState", "final_distance", "make_evaluate", "make_evaluate_skills",
     "trajectory_distance", "SAC", "Obs", "SACState", "Transition", "load_run", "train",

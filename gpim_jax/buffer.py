@@ -1,4 +1,5 @@
-"""A pure ring replay buffer: ``init / add / sample`` over a pytree state.
+"""A pure ring replay buffer: ``init / add / sample`` over a pytree state (``sample`` is
+``take`` of ``indices``).
 
 ``add`` scatters a batch of items at ``(insert_pos + i) % capacity``: O(batch) work and, with the
 buffer state donated to the jitted step, an in-place update — never a copy of the whole buffer.
@@ -79,20 +80,30 @@ def buffer_add(buffer: ReplayBuffer, items: Any) -> ReplayBuffer:
     )
 
 
-def buffer_sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Any:
-    """``batch_size`` items drawn uniformly (with replacement) from the valid part; with S shards,
-    ``batch_size / S`` from each block, block 0's first."""
+def buffer_indices(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> jax.Array:
+    """The slots ``buffer_sample`` reads: ``[batch_size]`` (one block) or ``[S, batch_size / S]``
+    (S shards: block-relative slots, block 0's first). Depends on the buffer only through its
+    size, so a loop of updates over unchanged buffers can draw them all before it starts."""
     s = buffer.num_shards
     if batch_size % s:
         raise ValueError(f"cannot split a batch of {batch_size} over {s} buffer shards")
     valid = jnp.maximum(buffer.size // s, 1)  # per block (blocks fill equally)
     if s == 1:  # the unsharded sampler and RNG stream, as they always were
-        idx = jax.random.randint(key, (batch_size,), 0, valid)
+        return jax.random.randint(key, (batch_size,), 0, valid)
+    return jax.vmap(lambda k: jax.random.randint(k, (batch_size // s,), 0, valid))(jax.random.split(key, s))
+
+
+def buffer_take(buffer: ReplayBuffer, idx: jax.Array) -> Any:
+    """The items at the slots ``idx`` of ``buffer_indices``, in its order."""
+    s = buffer.num_shards
+    if s == 1:
         return jax.tree_util.tree_map(lambda d: d[idx], buffer.data)
+    out = jax.vmap(lambda i, blocks: jax.tree_util.tree_map(lambda b: b[i], blocks))(
+        idx, jax.tree_util.tree_map(lambda d: _blocks(d, s), buffer.data))
+    return jax.tree_util.tree_map(lambda o: o.reshape((idx.size,) + o.shape[2:]), out)
 
-    def draw(k, blocks):  # one block of every leaf
-        idx = jax.random.randint(k, (batch_size // s,), 0, valid)
-        return jax.tree_util.tree_map(lambda b: b[idx], blocks)
 
-    out = jax.vmap(draw)(jax.random.split(key, s), jax.tree_util.tree_map(lambda d: _blocks(d, s), buffer.data))
-    return jax.tree_util.tree_map(lambda o: o.reshape((batch_size,) + o.shape[2:]), out)
+def buffer_sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Any:
+    """``batch_size`` items drawn uniformly (with replacement) from the valid part; with S shards,
+    ``batch_size / S`` from each block, block 0's first."""
+    return buffer_take(buffer, buffer_indices(buffer, key, batch_size))

@@ -39,7 +39,7 @@ from flax import struct
 
 from envs.base import GoalEnv
 from gpim_jax import parallel
-from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_init, buffer_sample
+from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_indices, buffer_init, buffer_take
 from gpim_jax.config import ConfigError, GPIMConfig
 from gpim_jax.discriminator import Discriminator, DiscState
 from gpim_jax.networks import IdentityEncoder, MLPEncoder, PadEncoder, SpatialSoftmaxEncoder, VAEGoalEncoder
@@ -717,26 +717,41 @@ class GPIM:
             pending = (None, None)
         return mu_traj, theta_traj, theta_views, theta_skill, pending
 
-    def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps):
+    def draws(self, key, mu_buffer, theta_buffer):
+        """One update's random draws from its key: the replay slots it reads and the two SAC
+        updates' keys. They depend on the buffers only through their sizes, which an update loop
+        does not change, so ``learn`` draws every update's at once before its loop (on a GPU, the
+        loop's dependent chain then starts at the replay reads, not at a key split)."""
+        cfg = self.config
+        k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(key, 4)
+        d = {"mb": buffer_indices(mu_buffer, k_mb, cfg.sac.batch_size),
+             "tb": buffer_indices(theta_buffer, k_tb, cfg.sac.batch_size), "mu_upd": k_mu_upd, "th_upd": k_th_upd}
+        if cfg.theta_mu_share:
+            d["share"] = buffer_indices(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
+        return d
+
+    def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps, draws=None):
         """One update of the three learners on fresh replay batches: q_φ's SGD step on π_μ's
         data, then π_μ's and π_θ's SAC updates: π_μ's rewards from q_φ before q_φ's step, π_θ's
         from q_φ after it (before it too with ``parallel_disc``).
         ``carry`` is ``(mu, theta, disc)``; with ``fuse``, ``mu`` holds both SAC states stacked
-        and ``theta`` is unused. Returns ``(carry, metrics)``."""
+        and ``theta`` is unused. ``draws`` (``self.draws(key, …)``, the default) replaces ``key``.
+        Returns ``(carry, metrics)``."""
         cfg = self.config
         mu, theta, disc = carry
-        k_mb, k_mu_upd, k_tb, k_th_upd = jax.random.split(key, 4)
-        mb = buffer_sample(mu_buffer, k_mb, cfg.sac.batch_size)
+        d = self.draws(key, mu_buffer, theta_buffer) if draws is None else draws
+        k_mu_upd, k_th_upd = d["mu_upd"], d["th_upd"]
+        mb = buffer_take(mu_buffer, d["mb"])
         on = self.goalless_on(env_steps, mb["skill"])  # disc.goalless_after
         mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
         # q_φ: one SGD step on π_μ's data only
         disc_before = disc
         disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
         reward_disc = disc_before if cfg.parallel_disc else disc  # the q_φ that rewards π_θ
-        tb = buffer_sample(theta_buffer, k_tb, cfg.sac.batch_size)
+        tb = buffer_take(theta_buffer, d["tb"])
         share_m = {}
         if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own episode's goal
-            mu_b = buffer_sample(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
+            mu_b = buffer_take(mu_buffer, d["share"])
             tb, used = self.mu_as_theta(tb, mu_b)
             share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
         if cfg.theta_hindsight:  # the last rows: π_θ's own items, relabelled with its own rollout's goals
@@ -760,8 +775,8 @@ class GPIM:
         cfg = self.config
         layout = []  # the metrics' tree and dtypes, found when the loop body is traced
 
-        def step(carry, k):
-            carry, m = self.learn_step(carry, k, mu_buffer, theta_buffer, env_steps)
+        def step(carry, d):
+            carry, m = self.learn_step(carry, None, mu_buffer, theta_buffer, env_steps, draws=d)
             # the scalar metrics leave each trip as one vector: one write into the scan's output
             # per update instead of one per metric (on a GPU, each write is a kernel)
             leaves, tree = jax.tree_util.tree_flatten(m)
@@ -769,12 +784,14 @@ class GPIM:
             chex.assert_rank(leaves, 0)
             return carry, jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves])
 
-        keys = jax.random.split(key, cfg.updates_per_step)
+        # every update's replay slots and SAC keys, drawn before the loop (the same draws, update
+        # by update, as learn_step draws from that update's key)
+        draws = jax.vmap(lambda k: self.draws(k, mu_buffer, theta_buffer))(jax.random.split(key, cfg.updates_per_step))
         if self.fuse:
-            (pair, _, disc), packed = jax.lax.scan(step, (stack(mu, theta), None, disc), keys, unroll=cfg.update_unroll)
+            (pair, _, disc), packed = jax.lax.scan(step, (stack(mu, theta), None, disc), draws, unroll=cfg.update_unroll)
             mu, theta = unstack(pair)
         else:
-            (mu, theta, disc), packed = jax.lax.scan(step, (mu, theta, disc), keys, unroll=cfg.update_unroll)
+            (mu, theta, disc), packed = jax.lax.scan(step, (mu, theta, disc), draws, unroll=cfg.update_unroll)
         tree, dtypes = layout
         upd_m = jax.tree_util.tree_unflatten(tree, [packed[:, i].astype(d) for i, d in enumerate(dtypes)])
         return mu, theta, disc, upd_m

@@ -1,0 +1,62 @@
+"""``GPIM.learn`` draws every update's replay slots and SAC keys before its loop
+(``GPIM.draws``): the same draws, update by update, as ``learn_step`` makes from that update's key,
+so the loop computes what a loop of ``learn_step`` calls computes."""
+
+import jax
+import numpy as np
+
+from envs import make_env
+from gpim_jax.buffer import buffer_indices, buffer_sample, buffer_take
+from gpim_jax.train_step import GPIM, init_state, make_train_step, stack, unstack
+from tests.conftest import tiny_config
+
+
+def _filled(cfg):
+    env = make_env(cfg.env)
+    state = init_state(cfg, env)
+    step = jax.jit(make_train_step(cfg, env))
+    for _ in range(2):
+        state, _ = step(state)
+    return GPIM(cfg, env), state
+
+
+def test_buffer_take_of_indices_is_sample():
+    cfg = tiny_config(data_shards=2)
+    _, state = _filled(cfg)
+    key = jax.random.PRNGKey(3)
+    for buf in (state.mu_buffer, state.theta_buffer):
+        idx = buffer_indices(buf, key, 8)
+        assert idx.shape == (2, 4) and int(idx.max()) < buf.size // 2  # per block, within its valid part
+        for a, b in zip(jax.tree_util.tree_leaves(buffer_take(buf, idx)), jax.tree_util.tree_leaves(buffer_sample(buf, key, 8))):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_learn_is_a_loop_of_learn_steps_with_their_own_keys():
+    cfg = tiny_config(updates_per_step=3, theta_mu_share=0.25)
+    g, state = _filled(cfg)
+    key = jax.random.PRNGKey(11)
+    args = (state.mu_buffer, state.theta_buffer, state.env_steps)
+    # the hoisted draws are the per-key ones, exactly
+    keys = jax.random.split(key, cfg.updates_per_step)
+    batched = jax.jit(jax.vmap(lambda k: g.draws(k, *args[:2])))(keys)
+    assert set(batched) == {"mb", "tb", "mu_upd", "th_upd", "share"}
+    for i, k in enumerate(keys):
+        one = jax.jit(g.draws)(k, *args[:2])
+        for name in one:
+            np.testing.assert_array_equal(batched[name][i], one[name])
+    assert not np.array_equal(batched["mb"][0], batched["mb"][1])  # each update draws its own slots
+    # learn (one scan over the hoisted draws) against a scan of learn_step, each trip drawing
+    # from its own key inside the loop (learn before the draws were hoisted)
+    mu, theta, disc, m = jax.jit(g.learn)(state.mu, state.theta, state.disc, *args, key)
+    carry = (stack(state.mu, state.theta), None, state.disc) if g.fuse else (state.mu, state.theta, state.disc)
+
+    @jax.jit
+    def in_loop(carry):
+        return jax.lax.scan(lambda c, k: g.learn_step(c, k, *args), carry, keys)
+
+    carry, mk = in_loop(carry)
+    want_mu, want_theta = unstack(carry[0]) if g.fuse else carry[:2]
+    for got, want in ((mu, want_mu), (theta, want_theta), (disc, carry[2])):
+        for a, b in zip(jax.tree_util.tree_leaves(got.params), jax.tree_util.tree_leaves(want.params)):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(m["theta/reward"], mk["theta/reward"], rtol=1e-5, atol=1e-6)
