@@ -120,9 +120,9 @@ class SACConfig:
     target_bound: Optional[float] = None
     # brax SAC's order: the actor's loss reads the critic as it was before this update (not after
     # its step), so the critic's and the actor's gradient steps do not depend on each other and a
-    # GPU may run them at once (with gpim_jax/xla_flags.py's command buffers). A different
-    # update, so default off until measured: neither its speed nor its learning is yet.
-    parallel_update: bool = False
+    # GPU may run them at once (with gpim_jax/xla_flags.py's command buffers). Default on; runs
+    # saved before it was the default read back with it off (GPIMConfig.from_json).
+    parallel_update: bool = True
 
     def __post_init__(self):
         _check(self.hidden >= 1, f"sac.hidden must be >= 1, got {self.hidden}")
@@ -381,8 +381,8 @@ class GPIMConfig:
     data_shards: int = 0
     # π_θ's rewards from q_φ as it was before its step in this update (as π_μ's are), not after
     # it, so q_φ's step and the SAC steps do not depend on each other and a GPU may run them at
-    # once (see sac.parallel_update). A different update: default off until measured.
-    parallel_disc: bool = False
+    # once (see sac.parallel_update). Default on; runs saved before read back with it off.
+    parallel_disc: bool = True
     sac: SACConfig = SACConfig()
     disc: DiscConfig = DiscConfig()
     encoder: EncoderConfig = EncoderConfig()
@@ -507,10 +507,12 @@ class GPIMConfig:
         raw = json.loads(text)
         sac = dict(raw.get("sac", {}))
         sac.setdefault("stacked_critic", False)  # runs saved before it existed: two critic networks
+        sac.setdefault("parallel_update", False)  # runs saved before it was the default: sequential
         raw["sac"] = SACConfig(**sac)
         raw["disc"] = DiscConfig(**raw.get("disc", {}))
         raw["encoder"] = EncoderConfig(**raw.get("encoder", {}))
         raw.setdefault("data_shards", 1)  # runs saved before data_shards existed: one-block buffers
+        raw.setdefault("parallel_disc", False)  # runs saved before it was the default: sequential
         return GPIMConfig(**raw)
 
 
