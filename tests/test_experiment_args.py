@@ -117,8 +117,9 @@ def test_colour_shape_resume_refuses_a_run_it_cannot_continue(tmp_path, capsys):
 
 
 def test_colour_shape_resume_keeps_the_saved_critic_layout(tmp_path, monkeypatch):
-    """A run saved before ``sac.stacked_critic`` existed (two critic networks) resumes with its own
-    layout: the layout is not a config difference, and training continues with the saved one."""
+    """A run saved before ``sac.stacked_critic`` existed (two critic networks), and before the
+    parallel update order was the default, resumes with its own layout and order: neither is a
+    config difference, and training continues with the saved ones."""
     import dataclasses
 
     from experiments import colour_shape
@@ -126,7 +127,8 @@ def test_colour_shape_resume_keeps_the_saved_critic_layout(tmp_path, monkeypatch
     from gpim_jax.config import merge_overrides, preset, with_overrides
 
     started = with_overrides(preset("colour_shape"), merge_overrides(colour_shape.VARIANTS["main"], {}))
-    started = dataclasses.replace(started, sac=dataclasses.replace(started.sac, stacked_critic=False))
+    started = dataclasses.replace(started, parallel_disc=False, sac=dataclasses.replace(
+        started.sac, stacked_critic=False, parallel_update=False))
     out = tmp_path / "run"
     checkpoint.write_config(out, started)
     (out / "checkpoints" / "100").mkdir(parents=True)
@@ -141,6 +143,7 @@ def test_colour_shape_resume_keeps_the_saved_critic_layout(tmp_path, monkeypatch
         colour_shape.main(["--out", str(out), "--resume"])
     assert e.value.code == 0 and got and got[0][1] is True
     assert got[0][0].sac.stacked_critic is False
+    assert got[0][0].sac.parallel_update is False and got[0][0].parallel_disc is False
     assert dataclasses.replace(got[0][0], data_shards=started.data_shards) == started
 
 

@@ -18,7 +18,7 @@ from tests.test_stacked_critic import _batch, _close
 
 
 def test_parallel_update_actor_reads_the_critic_before_the_step():
-    cfg = SACConfig(hidden=16, batch_size=8, learn_alpha=True, lr=0.05)
+    cfg = SACConfig(hidden=16, batch_size=8, learn_alpha=True, lr=0.05, parallel_update=False)
     seq, par = SAC(cfg, action_size=2, state_size=4), SAC(dataclasses.replace(cfg, parallel_update=True), 2, state_size=4)
     state = seq.init(jax.random.PRNGKey(1), Obs(jnp.zeros((1, 4)), jnp.zeros((1, 3))))
     tr, key = _batch(jax.random.PRNGKey(2)), jax.random.PRNGKey(3)
@@ -44,7 +44,7 @@ def test_parallel_update_actor_reads_the_critic_before_the_step():
 
 def test_parallel_disc_rewards_theta_with_disc_before_its_step():
     sac = tiny_config().sac.__class__(hidden=16, batch_size=8)
-    fill = tiny_config(goal_render="state", goal_mode="trajectory", sac=sac, updates_per_step=0)
+    fill = tiny_config(goal_render="state", goal_mode="trajectory", sac=sac, updates_per_step=0, parallel_disc=False)
     g_seq = GPIM(dataclasses.replace(fill, updates_per_step=1), make_env("nav2d"))
     g_par = GPIM(dataclasses.replace(fill, updates_per_step=1, parallel_disc=True), g_seq.env)
     state, _ = jax.jit(make_train_step(fill, g_seq.env))(init_state(fill, g_seq.env))
@@ -62,3 +62,19 @@ def test_parallel_disc_rewards_theta_with_disc_before_its_step():
         r = g_seq.theta_batch(disc.params, tb, g_seq.goalless_on(state.env_steps, tb["skill"])).reward.mean()
         np.testing.assert_allclose(out[name][1]["theta/reward"], r, rtol=1e-5, atol=1e-6)
     assert abs(float(out["par"][1]["theta/reward"] - out["seq"][1]["theta/reward"])) > 1e-7
+
+
+def test_parallel_order_is_the_default_and_saved_configs_keep_their_order():
+    """Both parallel fields default on; a config.json saved before they were the default (no such
+    fields) reads back sequential, the order that run was trained in; saved fields are kept."""
+    import json
+
+    from gpim_jax.config import GPIMConfig
+    new = GPIMConfig()
+    assert new.sac.parallel_update and new.parallel_disc
+    assert GPIMConfig.from_json(new.to_json()) == new
+    old = json.loads(new.to_json())
+    del old["parallel_disc"], old["sac"]["parallel_update"]
+    back = GPIMConfig.from_json(json.dumps(old))
+    assert not back.parallel_disc and not back.sac.parallel_update
+    assert back == dataclasses.replace(new, parallel_disc=False, sac=dataclasses.replace(new.sac, parallel_update=False))
