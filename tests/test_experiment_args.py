@@ -233,3 +233,21 @@ def test_compile_profile_counts_the_equations_of_nested_jaxprs():
     row = timed_compile(f, 1.0)
     assert row["eqns"] == 4 and row["total_s"] >= row["lower_s"] >= 0.0
     assert jaxpr_eqns(jax.make_jaxpr(jax.vmap(f))(jnp.ones(3)).jaxpr) == 4  # vmap keeps the program's shape
+
+
+def test_sweep_pairs_paired_difference_known_values():
+    """experiments.sweep_pairs: seeds paired by name, B − A per seed, mean ± the Student-t
+    half-width (known values); seeds only one variant ran are left out; one seed fails clearly."""
+    import numpy as np
+
+    from experiments.sweep_pairs import pairs
+
+    row = lambda e: {"eval_distance": e, "delta_r_eval": 2 * e, "delta_r_train": 3 * e}
+    sweep = {"a_s0": row(1.0), "a_s1": row(2.0), "a_s2": row(3.0), "b_s0": row(2.0), "b_s1": row(2.0),
+             "b_s2": row(5.0), "b_s7": row(9.0), "ab_s0": row(100.0)}
+    r = pairs(sweep, "a", "b")["eval_distance"]
+    assert r["seeds"] == [0, 1, 2] and r["b"] == [2.0, 2.0, 5.0]
+    d, h = r["diff"]  # diffs 1, 0, 2: mean 1, sd 1, t(0.975, 2) = 4.3027
+    assert d == pytest.approx(1.0) and h == pytest.approx(4.302653 / np.sqrt(3), rel=1e-5)
+    with pytest.raises(SystemExit, match="need >= 2 seeds"):
+        pairs({"a_s0": row(1.0), "b_s0": row(1.0)}, "a", "b")
