@@ -6,7 +6,7 @@
 # on its 50 π_μ goal trajectories. Before (sequential order): seed 0 0.00835 (session 37, H100),
 # seeds 0–2 0.0080 ± 0.0030.
 . benchmarks/device_setup.sh
-python3 -c "from gpim_jax.config import GPIMConfig as C; c = C(); assert c.sac.parallel_update and c.parallel_disc, 'not the parallel-default branch'" || exit 1
+python3 -c "from gpim_jax.config import GPIMConfig as C; c = C(); assert c.sac.parallel_update and c.parallel_disc, 'the parallel order is not the default here'" || exit 1
 E=halfcheetah; N=5120000; SEED=${SEED:-0}; R=learn_seed$SEED; mkdir -p $OUT/$R/$E
 timeout 320 python3 -m gpim_jax train --env $E --run-dir $OUT/$R/$E/gpim --total-env-steps $N --seed $SEED \
   --theta-hindsight 0.25 --disc.time-input > $OUT/$R/train.log 2>&1
