@@ -733,7 +733,7 @@ class GPIM:
     def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps, draws=None):
         """One update of the three learners on fresh replay batches: q_φ's SGD step on π_μ's
         data, then π_μ's and π_θ's SAC updates: π_μ's rewards from q_φ before q_φ's step, π_θ's
-        from q_φ after it (before it too with ``parallel_disc``).
+        too with ``parallel_disc`` (the default; without it, from q_φ after its step).
         ``carry`` is ``(mu, theta, disc)``; with ``fuse``, ``mu`` holds both SAC states stacked
         and ``theta`` is unused. ``draws`` (``self.draws(key, …)``, the default) replaces ``key``.
         Returns ``(carry, metrics)``."""
