@@ -22,7 +22,7 @@ METRICS = ("eval_distance", "delta_r_eval", "delta_r_train")
 
 def pairs(sweep: dict, a: str, b: str) -> dict:
     """``{metric: {a: [...], b: [...], "seeds": [...], "diff": (mean, half-width)}}``."""
-    seeds = {name: {int(m.group(1)) for k in sweep if (m := re.fullmatch(rf"{name}_s(\d+)", k))} for name in (a, b)}
+    seeds = {name: {int(m.group(1)) for k in sweep if (m := re.fullmatch(rf"{re.escape(name)}_s(\d+)", k))} for name in (a, b)}
     common = sorted(seeds[a] & seeds[b])
     if len(common) < 2:
         raise SystemExit(f"sweep_pairs: need >= 2 seeds that both {a!r} and {b!r} ran, found {common}")

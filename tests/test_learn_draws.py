@@ -1,6 +1,6 @@
 """``GPIM.learn`` draws every update's replay slots and SAC keys before its loop
 (``GPIM.draws``): the same draws, update by update, as ``learn_step`` makes from that update's key,
-so the loop computes what a loop of ``learn_step`` calls computes."""
+so the loop computes what a scan of ``learn_step`` calls computes (bit for bit on this CPU)."""
 
 import jax
 import numpy as np
@@ -20,15 +20,21 @@ def _filled(cfg):
     return GPIM(cfg, env), state
 
 
-def test_buffer_take_of_indices_is_sample():
+def test_buffer_indices_are_block_slots_and_take_reads_them():
+    """With S = 2 shards: ``[S, batch / S]`` slots, each within its block's valid part, and
+    ``buffer_take`` returns row ``s·C + idx[s, j]`` of every leaf (C = the block size), block 0's
+    first; ``buffer_sample`` is the two together."""
     cfg = tiny_config(data_shards=2)
     _, state = _filled(cfg)
     key = jax.random.PRNGKey(3)
     for buf in (state.mu_buffer, state.theta_buffer):
         idx = buffer_indices(buf, key, 8)
-        assert idx.shape == (2, 4) and int(idx.max()) < buf.size // 2  # per block, within its valid part
-        for a, b in zip(jax.tree_util.tree_leaves(buffer_take(buf, idx)), jax.tree_util.tree_leaves(buffer_sample(buf, key, 8))):
-            np.testing.assert_array_equal(a, b)
+        assert idx.shape == (2, 4) and 0 <= int(idx.min()) and int(idx.max()) < buf.size // 2
+        rows = np.concatenate([s * buf.block_size + np.asarray(idx[s]) for s in range(2)])
+        for leaf, got, sampled in zip(jax.tree_util.tree_leaves(buf.data), jax.tree_util.tree_leaves(buffer_take(buf, idx)),
+                                      jax.tree_util.tree_leaves(buffer_sample(buf, key, 8))):
+            np.testing.assert_array_equal(got, np.asarray(leaf)[rows])
+            np.testing.assert_array_equal(sampled, got)
 
 
 def test_learn_is_a_loop_of_learn_steps_with_their_own_keys():
@@ -58,5 +64,5 @@ def test_learn_is_a_loop_of_learn_steps_with_their_own_keys():
     want_mu, want_theta = unstack(carry[0]) if g.fuse else carry[:2]
     for got, want in ((mu, want_mu), (theta, want_theta), (disc, carry[2])):
         for a, b in zip(jax.tree_util.tree_leaves(got.params), jax.tree_util.tree_leaves(want.params)):
-            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(m["theta/reward"], mk["theta/reward"], rtol=1e-5, atol=1e-6)
+            np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(m["theta/reward"], mk["theta/reward"])

@@ -8,10 +8,10 @@
 . benchmarks/device_setup.sh
 python3 -c "from gpim_jax.config import GPIMConfig as C; c = C(); assert c.sac.parallel_update and c.parallel_disc, 'the parallel order is not the default here'" || exit 1
 E=halfcheetah; N=5120000; SEED=${SEED:-0}; R=learn_seed$SEED; mkdir -p $OUT/$R/$E
-timeout 320 python3 -m gpim_jax train --env $E --run-dir $OUT/$R/$E/gpim --total-env-steps $N --seed $SEED \
+timeout ${TRAIN_S:-320} python3 -m gpim_jax train --env $E --run-dir $OUT/$R/$E/gpim --total-env-steps $N --seed $SEED \
   --theta-hindsight 0.25 --disc.time-input > $OUT/$R/train.log 2>&1
 echo "train rc=$? $(( $(date +%s)-s )) s"; grep -v -i "warn\|warp" $OUT/$R/train.log | tail -n 2
-timeout 150 python3 -m experiments.mujoco --env $E --out $OUT/$R/$E --no-html --eval-only \
+timeout ${EVAL_S:-150} python3 -m experiments.mujoco --env $E --out $OUT/$R/$E --no-html --eval-only \
   --overrides "{\"total_env_steps\": $N}" > $OUT/$R/eval.log 2>&1
 echo "eval rc=$? $(( $(date +%s)-s )) s"; grep -v -i "warn\|warp" $OUT/$R/eval.log | tail -n 6
 rm -rf $OUT/$R/$E/gpim/checkpoints; tar czf $OUT/$R.tgz -C $OUT $R && rm -rf $OUT/$R
