@@ -346,6 +346,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_overlap": {"overlap_rollouts": True, "lockstep_rollouts": "off"},  # π_θ on last step's goals
     "_hindsight": {"theta_hindsight": 0.25, "disc": {"time_input": True}},  # the session-37 GPU preset's π_θ/q_φ
     "_flat": {"lockstep_layout": "flat"},  # the lockstep env step as one vmap over [2B] (session 38)
+    "_fold": {"sac": {"fold_bias": True}, "disc": {"fold_bias": True}},  # biases inside the matmuls (session 43)
 }
 
 
@@ -370,7 +371,7 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, va
         "theta_hindsight": 0.0,
         **VARIANTS[variant],
         "buffer_size": s.buffer_size, "steps_per_call": 1, "seed": s.seed,
-        "sac": {"batch_size": s.batch_size, "hidden": s.hidden, "layers": s.layers},
+        "sac": {"batch_size": s.batch_size, "hidden": s.hidden, "layers": s.layers, **VARIANTS[variant].get("sac", {})},
         "disc": {"hidden": s.hidden, "time_input": False, **VARIANTS[variant].get("disc", {})},
     })
 

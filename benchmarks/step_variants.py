@@ -211,7 +211,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
 
 
 def compile_options(flags) -> dict:
@@ -231,6 +231,13 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
             options = {**(options or {}), "xla_gpu_autotune_level": 0}
         elif part == "cmdopts":  # the command-buffer flags as this compile's options, not XLA_FLAGS
             options = {**(options or {}), **compile_options(GPU_FLAGS)}
+        elif part == "lt":  # cuBLASLt for the GEMMs XLA gives to cuBLAS (bias / ReLU epilogues)
+            options = {**(options or {}), "xla_gpu_enable_cublaslt": True}
+        elif part == "notriton":  # no Triton GEMM fusions: every GEMM to cuBLAS
+            options = {**(options or {}), "xla_gpu_enable_triton_gemm": False}
+        elif part == "fold":  # biases inside the matmuls (networks.FoldedDense), SAC and q_φ
+            overrides["sac"] = {**overrides.get("sac", {}), "fold_bias": True}
+            overrides["disc"] = {**overrides.get("disc", {}), "fold_bias": True}
         elif part == "flat":
             overrides["lockstep_layout"] = "flat"
         elif part == "twin":
@@ -246,7 +253,20 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
     return overrides, options
 
 
-def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_render: str = "state") -> dict:
+def hlo_stats(text: str, updates: int) -> dict:
+    """What the compiled train call runs as GEMMs (so a compile option can be seen to have acted)
+    and its update loop's kernels per trip and dependent-chain depth (``benchmarks.hlo_census``)."""
+    from benchmarks.hlo_census import summarise
+
+    loop = summarise(text, update_trips=updates).get("update_loop") or {}
+    return {"cublas_lt_calls": text.count('custom_call_target="__cublas$lt$matmul"'),
+            "cublas_calls": text.count('custom_call_target="__cublas$gemm"'),
+            "triton_gemm_fusions": text.count('"kind":"__triton_gemm"'),
+            "update_loop_ops": loop.get("ops"), "update_loop_depth": loop.get("depth")}
+
+
+def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_render: str = "state",
+                   hlo_dir: str | None = None) -> dict:
     from gpim_jax.train_step import init_state, make_train_call
 
     overrides, options = variant_settings(variant)
@@ -259,6 +279,14 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
     t = _now()
     compiled = lowered.compile(options) if options else lowered.compile()
     compile_s = _now() - t
+    text = compiled.as_text()
+    stats = hlo_stats(text, config.updates_per_step)
+    if hlo_dir:  # the optimized HLO, for python -m benchmarks.hlo_census --hlo-in
+        import gzip
+
+        os.makedirs(hlo_dir, exist_ok=True)
+        with gzip.open(os.path.join(hlo_dir, f"hlo_{variant}_{n}.txt.gz"), "wt") as f:
+            f.write(text)
     times = []
     for _ in range(calls):
         t = _now()
@@ -270,7 +298,7 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
     return {"part": "update", "variant": variant, "n": n, "goal_render": goal_render, "updates_per_step": config.updates_per_step,
             "lower_s": lower_s, "compile_s": compile_s, "compile_total_s": lower_s + compile_s,
             "call_s": times, "steady_call_s": steady, "env_steps_per_s": per_call / steady,
-            "finite": bool(all(np.isfinite(np.asarray(v)).all() for v in m.values()))}
+            "finite": bool(all(np.isfinite(np.asarray(v)).all() for v in m.values())), "hlo": stats}
 
 
 def main(argv=None):
@@ -286,6 +314,7 @@ def main(argv=None):
                    help="goal type of every row (benchmarks.gpu's gpim_state / gpim_image config)")
     p.add_argument("--small", action="store_true", help="tiny networks and updates (CPU check)")
     p.add_argument("--out", default="step_variants.json")
+    p.add_argument("--hlo-dir", default=None, help="write each update row's optimized HLO (gzip) here")
     a = p.parse_args(argv)
     parts = a.parts.split(",")
     for r in a.rollouts.split(","):
@@ -293,8 +322,8 @@ def main(argv=None):
             p.error(f"unknown rollout variant {r!r}; known: {', '.join(ROLLOUTS)}")
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
-            p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, flat, twin, "
-                    "parallel, seq, psac, unroll<k>, updates<n>")
+            p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
+                    "fold, flat, twin, parallel, seq, psac, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
@@ -308,7 +337,7 @@ def main(argv=None):
         plan += [("rollout", int(n), r, lambda r, n: measure_rollout(r, n, a.repeats, a.small, a.goal_render))
                  for n in a.envs.split(",") for r in a.rollouts.split(",")]
     if "update" in parts:
-        plan += [("update", int(n), v, lambda v, n: measure_update(v, n, a.calls, a.small, a.goal_render))
+        plan += [("update", int(n), v, lambda v, n: measure_update(v, n, a.calls, a.small, a.goal_render, a.hlo_dir))
                  for n in a.update_envs.split(",") for v in a.update_variants.split(",")]
     for part, n, variant, measure in plan:
         try:
@@ -322,7 +351,8 @@ def main(argv=None):
         rows.append(row)
         call_s = row.get("mean_call_s", row.get("steady_call_s"))
         print(f"{part:7s} N={n:5d} {variant:14s} {call_s:.4f} s  {row['env_steps_per_s']:9.0f} steps/s  "
-              f"compile {row['lower_s']:.1f}+{row['compile_s']:.1f} s  calls {row['call_s']}", flush=True)
+              f"compile {row['lower_s']:.1f}+{row['compile_s']:.1f} s  calls {row['call_s']}"
+              + (f"  hlo {row['hlo']}" if "hlo" in row else ""), flush=True)
         save()
     return rows
 

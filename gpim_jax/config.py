@@ -53,6 +53,10 @@ class SACConfig:
     # only (not goal_linear / object_attention, which keep TwinCritic). False: the layout of
     # checkpoints written before session 40 (a saved config without this field reads as False).
     stacked_critic: bool = True
+    # Plain MLP actor and stacked critic with each layer's bias added inside its matmul
+    # (networks.FoldedDense: [x, 1]·[[W], [b]]): the same parameters (names, shapes, initial
+    # values) and function, one GPU kernel fewer per layer forward and per layer backward.
+    fold_bias: bool = False
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the
     # objects of the state, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n on each object's features f_n
@@ -158,6 +162,7 @@ class SACConfig:
 class DiscConfig:
     hidden: int = 128
     layers: int = 2
+    fold_bias: bool = False  # as SACConfig.fold_bias, for q_φ's MLP
     lr: float = 1e-3
     # reward = max(log q_φ(ω|s'), log_q_floor) − log p(ω); None: unbounded. A floor keeps π_θ's
     # critic targets bounded where q_φ is confidently wrong (log q → −∞) about π_θ's states.

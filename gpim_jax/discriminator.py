@@ -41,7 +41,8 @@ class Discriminator:
 
     @property
     def net(self) -> DiscriminatorNet:
-        return DiscriminatorNet((self.config.hidden,) * self.config.layers, self.num_skills)
+        return DiscriminatorNet((self.config.hidden,) * self.config.layers, self.num_skills,
+                                fold_bias=self.config.fold_bias)
 
     @property
     def optimizer(self):

@@ -14,17 +14,77 @@ import numpy as np
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
-class MLP(nn.Module):
-    hidden: Sequence[int]
-    out: Optional[int] = None
+def append_one(x):
+    """``x [..., d]`` -> ``[..., d + 1]`` whose last entry is 1 (the input of :class:`FoldedDense`)."""
+    return jnp.concatenate([x, jnp.ones(x.shape[:-1] + (1,), x.dtype)], axis=-1)
+
+
+def fold(kernel, bias, keep_one: bool):
+    """``[[kernel], [bias]]`` (``[in + 1, out]``); with ``keep_one`` one more column that copies
+    the input's trailing 1 (``[in + 1, out + 1]``)."""
+    w = jnp.concatenate([kernel, bias[None]], axis=0)
+    if keep_one:
+        one = jnp.zeros((w.shape[0], 1), w.dtype).at[-1, 0].set(1.0)
+        w = jnp.concatenate([w, one], axis=1)
+    return w
+
+
+class FoldedDense(nn.Module):
+    """``nn.Dense(features)`` with the bias added inside the matmul: the input ends in a constant
+    1 (:func:`append_one`), so x·W + b = [x, 1]·[[W], [b]], one matmul. The parameters are
+    nn.Dense's (``kernel [in, out]``, ``bias [out]``, its initialisers), so a network built from
+    these has nn.Dense's parameter tree and initial values. With ``keep_one`` the output ends in a
+    1 as well (ReLU keeps it 1), ready for the next layer. On a GPU, where the SAC update is a
+    chain of small kernels, the bias add (forward) and the bias gradient's reduction (backward)
+    are each one kernel per layer without this; with it they are part of the matmuls."""
+
+    features: int
+    keep_one: bool = True
 
     @nn.compact
     def __call__(self, x):
-        for h in self.hidden:
-            x = nn.relu(nn.Dense(h)(x))
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (x.shape[-1] - 1, self.features))
+        bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
+        return x @ fold(kernel, bias, self.keep_one)
+
+
+class DenseParams(nn.Module):
+    """The parameters of ``nn.Dense(features)`` on ``inputs`` inputs (``kernel``, ``bias``, its
+    initialisers), returned for a caller that applies them itself."""
+
+    features: int
+    inputs: int
+
+    @nn.compact
+    def __call__(self):
+        return (self.param("kernel", nn.initializers.lecun_normal(), (self.inputs, self.features)),
+                self.param("bias", nn.initializers.zeros_init(), (self.features,)))
+
+
+class MLP(nn.Module):
+    """ReLU MLP. ``fold_bias``: the same network (parameter tree, initial values and function)
+    with every layer a :class:`FoldedDense`; with ``keep_one`` (and ``out`` None) the output keeps
+    the trailing 1 of FoldedDense's input, for heads that fold their bias too."""
+
+    hidden: Sequence[int]
+    out: Optional[int] = None
+    fold_bias: bool = False
+    keep_one: bool = False
+
+    @nn.compact
+    def __call__(self, x):
+        if not self.fold_bias:
+            for h in self.hidden:
+                x = nn.relu(nn.Dense(h)(x))
+            if self.out is not None:
+                x = nn.Dense(self.out)(x)
+            return x
+        x = append_one(x)
+        for i, h in enumerate(self.hidden):  # named as nn.Dense's: the same parameter tree
+            x = nn.relu(FoldedDense(h, name=f"Dense_{i}")(x))
         if self.out is not None:
-            x = nn.Dense(self.out)(x)
-        return x
+            return FoldedDense(self.out, keep_one=False, name=f"Dense_{len(self.hidden)}")(x)
+        return x if self.keep_one else x[..., :-1]
 
 
 class GoalLinear(nn.Module):
@@ -151,6 +211,7 @@ class TanhGaussianActor(nn.Module):
     # with slots: the mean gets c · (the attended object's offset), c a learnt scalar starting at
     # this value (0: none): "move toward the attended object" as the initial behaviour
     toward: float = 0.0
+    fold_bias: bool = False  # plain MLP actor (no split): biases inside the matmuls (FoldedDense)
 
     @nn.compact
     def __call__(self, features):
@@ -162,6 +223,12 @@ class TanhGaussianActor(nn.Module):
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         if self.split is not None:
             out = goal_head(self.hidden, 2 * self.action_size, self.split, self.attention)(features)
+            mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
+            return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+        if self.fold_bias:  # both heads as one matmul with their biases inside it
+            h = MLP(self.hidden, fold_bias=True, keep_one=True)(features)
+            heads = [DenseParams(self.action_size, h.shape[-1] - 1, name=f"Dense_{i}")() for i in (0, 1)]
+            out = h @ jnp.concatenate([fold(k, b, keep_one=False) for k, b in heads], axis=-1)
             mean, log_std = out[..., : self.action_size], out[..., self.action_size:]
             return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
         h = MLP(self.hidden)(features)
@@ -202,13 +269,14 @@ class StackedTwinCritic(nn.Module):
     parameters (``tests/test_stacked_critic.py``). Returns ``[2, batch]``."""
 
     hidden: Sequence[int]
+    fold_bias: bool = False  # biases inside the matmuls (FoldedDense): the same parameters
 
     @nn.compact
     def __call__(self, features, action):
         x = jnp.concatenate([features, action], axis=-1)
         heads = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True}, in_axes=None,
                         out_axes=0, axis_size=2)
-        return heads(self.hidden, out=1, name="heads")(x)[..., 0]
+        return heads(self.hidden, out=1, fold_bias=self.fold_bias, name="heads")(x)[..., 0]
 
 
 def stack_twin_params(params: dict) -> dict:
@@ -551,10 +619,11 @@ class Discriminator(nn.Module):
 
     hidden: Sequence[int]
     num_skills: int
+    fold_bias: bool = False  # biases inside the matmuls (FoldedDense): the same parameters
 
     @nn.compact
     def __call__(self, view):
-        return MLP(self.hidden, out=self.num_skills)(view)
+        return MLP(self.hidden, out=self.num_skills, fold_bias=self.fold_bias)(view)
 
 
 class GaussianMixtureDensity(nn.Module):

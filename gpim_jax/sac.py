@@ -114,7 +114,7 @@ class SAC:
             raise ValueError(f"sac.attention_toward needs object offsets as wide as the actions "
                              f"({self.slots[2]} != {self.action_size})")
         return TanhGaussianActor((self.config.hidden,) * self.config.layers, self.action_size, **self.net_kwargs,
-                                 toward=toward)
+                                 toward=toward, fold_bias=self.config.fold_bias)
 
     @property
     def stacked_critic(self) -> bool:
@@ -124,7 +124,7 @@ class SAC:
     @property
     def critic(self) -> TwinCritic | StackedTwinCritic:
         if self.stacked_critic:
-            return StackedTwinCritic((self.config.hidden,) * self.config.layers)
+            return StackedTwinCritic((self.config.hidden,) * self.config.layers, fold_bias=self.config.fold_bias)
         return TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
 
     @property
