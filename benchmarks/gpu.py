@@ -347,6 +347,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_hindsight": {"theta_hindsight": 0.25, "disc": {"time_input": True}},  # the session-37 GPU preset's π_θ/q_φ
     "_flat": {"lockstep_layout": "flat"},  # the lockstep env step as one vmap over [2B] (session 38)
     "_fold": {"sac": {"fold_bias": True}, "disc": {"fold_bias": True}},  # biases inside the matmuls (session 43)
+    "_unroll2": {"update_unroll": 2},  # two updates per trip of the update loop
 }
 
 
