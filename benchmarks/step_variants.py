@@ -261,7 +261,7 @@ def hlo_stats(text: str, updates: int) -> dict:
     loop = summarise(text, update_trips=updates).get("update_loop") or {}
     return {"cublas_lt_calls": text.count('custom_call_target="__cublas$lt$matmul"'),
             "cublas_calls": text.count('custom_call_target="__cublas$gemm"'),
-            "triton_gemm_fusions": text.count('"kind":"__triton_gemm"'),
+            "triton_gemm_fusions": text.count('"kind":"__triton_gemm"') + text.count('"kind":"__triton_nested_gemm_fusion"'),
             "update_loop_ops": loop.get("ops"), "update_loop_depth": loop.get("depth")}
 
 

@@ -55,7 +55,9 @@ class SACConfig:
     stacked_critic: bool = True
     # Plain MLP actor and stacked critic with each layer's bias added inside its matmul
     # (networks.FoldedDense: [x, 1]·[[W], [b]]): the same parameters (names, shapes, initial
-    # values) and function, one GPU kernel fewer per layer forward and per layer backward.
+    # values) and function. Meant to save the bias-add and bias-gradient kernels on a GPU; measured
+    # slower there (one H100, N = 1024 train call +8.8%, session 43: XLA put slice kernels where the
+    # bias adds were, and the GEMMs are 257 wide), so off.
     fold_bias: bool = False
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the

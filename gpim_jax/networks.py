@@ -34,9 +34,9 @@ class FoldedDense(nn.Module):
     1 (:func:`append_one`), so x·W + b = [x, 1]·[[W], [b]], one matmul. The parameters are
     nn.Dense's (``kernel [in, out]``, ``bias [out]``, its initialisers), so a network built from
     these has nn.Dense's parameter tree and initial values. With ``keep_one`` the output ends in a
-    1 as well (ReLU keeps it 1), ready for the next layer. On a GPU, where the SAC update is a
-    chain of small kernels, the bias add (forward) and the bias gradient's reduction (backward)
-    are each one kernel per layer without this; with it they are part of the matmuls."""
+    1 as well (ReLU keeps it 1), ready for the next layer. Without this, the bias add (forward)
+    and the bias gradient's reduction (backward) are each a GPU kernel of their own; with it they
+    are part of the matmuls. Measured slower on an H100 all the same (``sac.fold_bias``)."""
 
     features: int
     keep_one: bool = True

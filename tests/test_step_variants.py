@@ -59,6 +59,9 @@ def test_update_variant_parts_combine():
     assert opts == {"xla_gpu_command_buffer_scheduling_mode": "CONCURRENT",
                     "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"}
     assert sv.variant_settings("seq")[0] == {"parallel_disc": False, "sac": {"parallel_update": False}}
+    over, opts = sv.variant_settings("fold+lt+notriton+twin")
+    assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
+    assert opts == {"xla_gpu_enable_cublaslt": True, "xla_gpu_enable_triton_gemm": False}
     with pytest.raises(SystemExit):
         sv.main(["--update-variants", "parallel+fast", "--out", "/nonexistent/x.json"])
 
@@ -78,3 +81,18 @@ def test_a_failed_row_records_its_error_and_the_rest_run(tmp_path, monkeypatch):
     assert [r["variant"] for r in rows] == ["cmdopts", "seq"]
     assert rows[0]["error"] == "RuntimeError: options rejected" and rows[1]["steady_call_s"] == 1.0
     assert json.loads(out.read_text())["rows"] == rows
+
+
+def test_hlo_stats_counts_the_gemm_calls_of_a_compiled_text():
+    """The GEMM counts a step_variants row records (to see that a compile option acted), on a
+    made-up text in the optimized HLO's spelling: 2 Triton GEMM fusions (both spellings), 1
+    cuBLASLt call, 1 cuBLAS GEMM; no update loop of that trip count in it."""
+    text = "\n".join([
+        'a = f32[2] fusion(x), kind=kCustom, backend_config={"fusion_backend_config":{"kind":"__triton_gemm"}}',
+        'b = f32[2] fusion(x), kind=kCustom, backend_config={"fusion_backend_config":{"kind":"__triton_nested_gemm_fusion"}}',
+        'c = f32[2] custom-call(x), custom_call_target="__cublas$lt$matmul"',
+        'd = f32[2] custom-call(x), custom_call_target="__cublas$gemm"',
+        'e = f32[2] custom-call(x), custom_call_target="__cublas$triangularSolve"'])
+    stats = sv.hlo_stats(text, updates=7)
+    assert (stats["triton_gemm_fusions"], stats["cublas_lt_calls"], stats["cublas_calls"]) == (2, 1, 1)
+    assert stats["update_loop_ops"] is None

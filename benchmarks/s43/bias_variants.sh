@@ -1,4 +1,4 @@
-# Issue 5, session 43, call 1 (~420 s): the GEMM bias (1) N = 1024 steady train call, one process
+# Issue 5, session 43 (its call 5; ~420 s): the GEMM bias (1) N = 1024 steady train call, one process
 # under the command-buffer flags: default against fold (sac.fold_bias + disc.fold_bias: each
 # layer's bias inside its matmul, networks.FoldedDense), lt+notriton (every GEMM to cuBLASLt,
 # whose epilogues can take the bias and ReLU; compile options of that row) and fold+lt+notriton;
