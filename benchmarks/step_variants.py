@@ -285,7 +285,7 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
         import gzip
 
         os.makedirs(hlo_dir, exist_ok=True)
-        with gzip.open(os.path.join(hlo_dir, f"hlo_{variant}_{n}.txt.gz"), "wt") as f:
+        with gzip.open(os.path.join(hlo_dir, f"hlo_{variant.replace('+', '_')}_{n}.txt.gz"), "wt") as f:
             f.write(text)
     times = []
     for _ in range(calls):
@@ -314,7 +314,7 @@ def main(argv=None):
                    help="goal type of every row (benchmarks.gpu's gpim_state / gpim_image config)")
     p.add_argument("--small", action="store_true", help="tiny networks and updates (CPU check)")
     p.add_argument("--out", default="step_variants.json")
-    p.add_argument("--hlo-dir", default=None, help="write each update row's optimized HLO (gzip) here")
+    p.add_argument("--hlo-dir", default=None, help="write each update row's optimized HLO (gzip) here: hlo_<variant>_<N>.txt.gz, '+' as '_'")
     a = p.parse_args(argv)
     parts = a.parts.split(",")
     for r in a.rollouts.split(","):
