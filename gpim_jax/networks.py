@@ -29,6 +29,13 @@ def fold(kernel, bias, keep_one: bool):
     return w
 
 
+def dense_params(module: nn.Module, inputs: int, features: int):
+    """``module``'s parameters as ``nn.Dense(features)`` declares them on ``inputs`` inputs:
+    ``kernel [inputs, features]`` (LeCun normal) then ``bias [features]`` (zeros)."""
+    return (module.param("kernel", nn.initializers.lecun_normal(), (inputs, features)),
+            module.param("bias", nn.initializers.zeros_init(), (features,)))
+
+
 class FoldedDense(nn.Module):
     """``nn.Dense(features)`` with the bias added inside the matmul: the input ends in a constant
     1 (:func:`append_one`), so x·W + b = [x, 1]·[[W], [b]], one matmul. The parameters are
@@ -43,8 +50,7 @@ class FoldedDense(nn.Module):
 
     @nn.compact
     def __call__(self, x):
-        kernel = self.param("kernel", nn.initializers.lecun_normal(), (x.shape[-1] - 1, self.features))
-        bias = self.param("bias", nn.initializers.zeros_init(), (self.features,))
+        kernel, bias = dense_params(self, x.shape[-1] - 1, self.features)
         return x @ fold(kernel, bias, self.keep_one)
 
 
@@ -57,8 +63,7 @@ class DenseParams(nn.Module):
 
     @nn.compact
     def __call__(self):
-        return (self.param("kernel", nn.initializers.lecun_normal(), (self.inputs, self.features)),
-                self.param("bias", nn.initializers.zeros_init(), (self.features,)))
+        return dense_params(self, self.inputs, self.features)
 
 
 class MLP(nn.Module):

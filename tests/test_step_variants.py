@@ -69,7 +69,7 @@ def test_update_variant_parts_combine():
 def test_a_failed_row_records_its_error_and_the_rest_run(tmp_path, monkeypatch):
     import json
 
-    def measure(variant, n, calls, small=False, goal_render="state"):
+    def measure(variant, n, calls, small=False, goal_render="state", hlo_dir=None):
         if variant == "cmdopts":
             raise RuntimeError("options rejected")
         return {"part": "update", "variant": variant, "n": n, "steady_call_s": 1.0, "env_steps_per_s": 2.0,
