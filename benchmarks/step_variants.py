@@ -21,8 +21,12 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
 ``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of
 each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_update`` only),
 ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags`` given to this compile as its
-options instead of through ``XLA_FLAGS``); parts join with ``+`` (``parallel+unroll2``). A row
-that fails records its error and the others still run.
+options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
+``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
+and ``disc.fold_bias``), ``wide`` (``sac.wide_critic``); parts join with ``+``
+(``parallel+unroll2``). A row that fails records its error and the others still run. Each
+row's ``hlo`` counts its compiled HLO's GEMM calls (Triton fusions, cuBLASLt, cuBLAS) and the
+update loop's kernels and depth; ``--hlo-dir`` keeps the HLO.
 
 XLA flags that must be set for the whole process (e.g. command buffers) go in ``XLA_FLAGS`` of a
 second process; every row records the ``XLA_FLAGS`` it ran under.
@@ -211,7 +215,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wide|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
 
 
 def compile_options(flags) -> dict:
@@ -238,6 +242,8 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
         elif part == "fold":  # biases inside the matmuls (networks.FoldedDense), SAC and q_φ
             overrides["sac"] = {**overrides.get("sac", {}), "fold_bias": True}
             overrides["disc"] = {**overrides.get("disc", {}), "fold_bias": True}
+        elif part == "wide":  # the stacked critic as one wide MLP (networks.wide_twin)
+            overrides["sac"] = {**overrides.get("sac", {}), "wide_critic": True}
         elif part == "flat":
             overrides["lockstep_layout"] = "flat"
         elif part == "twin":
@@ -323,7 +329,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
-                    "fold, flat, twin, parallel, seq, psac, unroll<k>, updates<n>")
+                    "fold, wide, flat, twin, parallel, seq, psac, unroll<k>, updates<n>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

@@ -59,6 +59,11 @@ class SACConfig:
     # slower there (one H100, N = 1024 train call +8.8%, session 43: XLA put slice kernels where the
     # bias adds were, and the GEMMs are 257 wide), so off.
     fold_bias: bool = False
+    # The stacked critic's two heads applied as one MLP twice as wide (networks.wide_twin: layer 0
+    # both kernels side by side, then block-diagonal layers) instead of a vmap over the heads: the
+    # same parameters and function, no transposes of a heads axis between layers on a GPU. Its
+    # GPU speed is not measured yet (session 43 prepared it), so off.
+    wide_critic: bool = False
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the
     # objects of the state, score_n = gᵀ (A ⊙ mask) f_n + bᵀ f_n on each object's features f_n

@@ -124,7 +124,8 @@ class SAC:
     @property
     def critic(self) -> TwinCritic | StackedTwinCritic:
         if self.stacked_critic:
-            return StackedTwinCritic((self.config.hidden,) * self.config.layers, fold_bias=self.config.fold_bias)
+            return StackedTwinCritic((self.config.hidden,) * self.config.layers, fold_bias=self.config.fold_bias,
+                                     wide=self.config.wide_critic)
         return TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
 
     @property

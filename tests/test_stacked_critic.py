@@ -123,3 +123,33 @@ def test_saved_configs_keep_their_critic_layout():
     old = json.loads(new.to_json())
     del old["sac"]["stacked_critic"]
     assert GPIMConfig.from_json(json.dumps(old)).sac.stacked_critic is False
+
+
+def test_wide_critic_is_the_stacked_critic():
+    """``sac.wide_critic``: the stacked critic's parameters (the same tree and initial values)
+    applied as one wide MLP (layer 0 side by side, block-diagonal layers): the same Q values on
+    any parameters, and the same SAC updates."""
+    k = jax.random.split(jax.random.PRNGKey(0), 4)
+    feat, act = jax.random.normal(k[0], (7, 5)), jax.random.uniform(k[1], (7, 2), minval=-1, maxval=1)
+    stacked, wide = StackedTwinCritic((16, 16)), StackedTwinCritic((16, 16), wide=True)
+    p = stacked.init(k[2], feat, act)
+    _close(wide.init(k[2], feat, act), p, tol=0)
+    leaves, tree = jax.tree_util.tree_flatten(p)
+    p = jax.tree_util.tree_unflatten(tree, [x + 0.3 * jax.random.normal(k[3], x.shape) for x in leaves])
+    with jax.default_matmul_precision("highest"):
+        q_stack, q_wide = stacked.apply(p, feat, act), wide.apply(p, feat, act)
+    assert q_wide.shape == (2, 7)
+    np.testing.assert_allclose(q_wide, q_stack, rtol=1e-5, atol=1e-5)
+    assert float(jnp.abs(q_stack[0] - q_stack[1]).max()) > 1e-3  # two different heads, in order
+
+    sacs = [SAC(SACConfig(hidden=16, batch_size=8, learn_alpha=True, wide_critic=w), action_size=2, state_size=4)
+            for w in (False, True)]
+    obs = Obs(jnp.zeros((1, 4)), jnp.zeros((1, 3)))
+    states = [s.init(jax.random.PRNGKey(1), obs) for s in sacs]
+    with jax.default_matmul_precision("highest"):
+        for i in range(3):
+            tr, key = _batch(jax.random.PRNGKey(10 + i)), jax.random.PRNGKey(20 + i)
+            states = [jax.jit(s.update)(st, tr, key)[0] for s, st in zip(sacs, states)]
+    _close(states[1].params, states[0].params)
+    _close(states[1].target_params, states[0].target_params)
+    _close(states[1].critic_opt_state, states[0].critic_opt_state)
