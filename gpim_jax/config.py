@@ -147,6 +147,8 @@ class SACConfig:
                f"sac.target_bound must be > 0 or null, got {self.target_bound}")
         _check(not (self.goal_linear and self.object_attention),
                "sac.goal_linear and sac.object_attention exclude each other (set one)")
+        _check(not (self.wide_critic and self.fold_bias), "sac.wide_critic and sac.fold_bias exclude each other")
+        _check(not self.wide_critic or self.stacked_critic, "sac.wide_critic needs sac.stacked_critic")
         _check(self.attention_toward == 0 or self.object_attention or self.theta_object_attention,
                "sac.attention_toward needs sac.object_attention or sac.theta_object_attention")
         _check(not self.attention_hide_identity or self.object_attention or self.theta_object_attention,

@@ -7,6 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from envs import make_env
 from gpim_jax.config import SACConfig
@@ -153,3 +154,12 @@ def test_wide_critic_is_the_stacked_critic():
     _close(states[1].params, states[0].params)
     _close(states[1].target_params, states[0].target_params)
     _close(states[1].critic_opt_state, states[0].critic_opt_state)
+
+
+def test_wide_critic_bad_combinations_fail_at_config_time():
+    from gpim_jax.config import ConfigError
+
+    for bad in ({"wide_critic": True, "fold_bias": True}, {"wide_critic": True, "stacked_critic": False}):
+        with pytest.raises(ConfigError, match="sac.wide_critic"):
+            SACConfig(**bad)
+    assert SACConfig(wide_critic=True).wide_critic
