@@ -4,8 +4,7 @@
 # (3) P1 at N = 2048, GPIM (parallel) and brax SAC both under the flags (benchmarks.gpu --xla-defaults).
 . benchmarks/device_setup.sh
 python3 -c "from gpim_jax.xla_flags import has_cuda_plugin, apply_gpu_defaults; print('cuda plugin', has_cuda_plugin(), '| XLA_FLAGS', apply_gpu_defaults({}))"
-FLAGS="$(python3 -c 'from gpim_jax.xla_flags import GPU_FLAGS; print(" ".join(GPU_FLAGS))' 2>/dev/null | tail -n 1)"  # the last line: importing gpim_jax prints mujoco's warp notes to stdout
-XLA_FLAGS="$FLAGS" timeout 120 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
+XLA_FLAGS="$GPU_XLA_FLAGS" timeout 120 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
   --update-variants seq,default --calls 2 --out $OUT/sv_flags.json > $OUT/sv_flags.txt 2>&1
 echo "variants rc=$? $(( $(date +%s)-s )) s"; grep -E "^update " $OUT/sv_flags.txt
 N=2048

@@ -6,8 +6,7 @@
 # GEMM counts into the row. (2) P1 at N = 1024: GPIM (fold if its row beat default, else the
 # default) against brax SAC, one process, both under the flags, GPIM's row first (P4: cold).
 . benchmarks/device_setup.sh
-FLAGS="$(python3 -c 'from gpim_jax.xla_flags import GPU_FLAGS; print(" ".join(GPU_FLAGS))' 2>/dev/null | tail -n 1)"
-XLA_FLAGS="$FLAGS" timeout 260 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
+XLA_FLAGS="$GPU_XLA_FLAGS" timeout 260 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
   --update-variants default,fold,lt+notriton,fold+lt+notriton --calls 2 --out $OUT/sv.json --hlo-dir $OUT/hlo > $OUT/sv.txt 2>&1
 echo "variants rc=$? $(( $(date +%s)-s )) s"; grep -E "^update " $OUT/sv.txt
 MODE=$(python3 -c "

@@ -9,7 +9,6 @@
 timeout 380 python3 -m benchmarks.gpu --xla-defaults --envs 1024 --goal-modes state,state_wide --parts gpim,sac \
   --time-budget-s 320 --out $OUT/p1_wide_1024.json > $OUT/p1_wide_1024.txt 2>&1
 echo "P1 rc=$? $(( $(date +%s)-s )) s"; grep -E "^\| [0-9]+ \||P1|P4" $OUT/p1_wide_1024.txt
-FLAGS="$(python3 -c 'from gpim_jax.xla_flags import GPU_FLAGS; print(" ".join(GPU_FLAGS))' 2>/dev/null | tail -n 1)"
-XLA_FLAGS="$FLAGS" timeout 70 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
+XLA_FLAGS="$GPU_XLA_FLAGS" timeout 70 python3 -m benchmarks.step_variants --parts update --update-envs 1024 \
   --update-variants wide --calls 1 --out $OUT/sv_wide.json --hlo-dir $OUT/hlo > $OUT/sv_wide.txt 2>&1
 echo "hlo rc=$? $(( $(date +%s)-s )) s"; grep -E "^update " $OUT/sv_wide.txt
