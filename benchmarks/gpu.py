@@ -353,6 +353,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_wide": {"sac": {"wide_critic": True}},  # the stacked critic as one wide MLP (session 43)
     "_wfirst": {"sac": {"wide_first": True}},  # its first layer as one Dense over both heads (session 44)
     "_stackfirst": {"sac": {"wide_first": False}},  # the stacked first layer (the default before session 44)
+    "_metrics64": {"metrics_every": 64},  # the update loop's metrics read once per 64 updates (session 45)
 }
 
 

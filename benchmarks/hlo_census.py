@@ -188,6 +188,13 @@ def while_loops(mod: dict, listing: bool = False) -> list:
     return out
 
 
+def update_loop_trips(config) -> int:
+    """Trips of the update loop of ``config``'s train call: its updates per loop (the train step's,
+    or ``metrics_every``'s chunk) over the updates per trip (``update_unroll``)."""
+    per_loop = config.metrics_every if config.metrics_every > 1 else config.updates_per_step
+    return per_loop // config.update_unroll
+
+
 def summarise(text: str, update_trips: int | None = None, listing: bool = False) -> dict:
     mod = parse_hlo(text)
     loops = while_loops(mod, listing)
@@ -230,7 +237,7 @@ def main(argv=None):
     if a.hlo_out:
         with gzip.open(a.hlo_out, "wt") as f:
             f.write(text)
-    trips = config.updates_per_step // config.update_unroll
+    trips = update_loop_trips(config)
     s = summarise(text, trips, a.list)
     s.update({"n": a.envs, "updates_per_step": config.updates_per_step, "update_unroll": config.update_unroll,
               "overrides": overrides, "compile_s": compile_s, "hlo_in": a.hlo_in or None,

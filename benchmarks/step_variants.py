@@ -23,7 +23,7 @@ each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_u
 ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags`` given to this compile as its
 options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
 ``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
-and ``disc.fold_bias``), ``wide`` (``sac.wide_critic``), ``wfirst`` (``sac.wide_first``), ``fcarry`` / ``frows`` (``update_carry = "flat"`` / ``"rows"``); parts join with ``+``
+and ``disc.fold_bias``), ``wide`` (``sac.wide_critic``), ``wfirst`` (``sac.wide_first``), ``fcarry`` / ``frows`` (``update_carry = "flat"`` / ``"rows"``), ``metrics<k>`` (``metrics_every = k``); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run. Each
 row's ``hlo`` counts its compiled HLO's GEMM calls (Triton fusions, cuBLASLt, cuBLAS) and the
 update loop's kernels and depth; ``--hlo-dir`` keeps the HLO.
@@ -44,6 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from benchmarks.hlo_census import update_loop_trips
 from gpim_jax.rollout import Trajectory
 from gpim_jax.train_step import GPIM, deinterleave, interleave, unstack
 from gpim_jax.xla_flags import GPU_FLAGS
@@ -215,7 +216,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wide|wfirst|fcarry|frows|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wide|wfirst|fcarry|frows|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*"
 
 
 def compile_options(flags) -> dict:
@@ -231,6 +232,8 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
             overrides["update_unroll"] = int(part[len("unroll"):])
         elif part.startswith("updates"):
             overrides["updates_per_step"] = int(part[len("updates"):])
+        elif part.startswith("metrics"):  # metrics_every: the loop's metrics read once per k updates
+            overrides["metrics_every"] = int(part[len("metrics"):])
         elif part == "autotune0":
             options = {**(options or {}), "xla_gpu_autotune_level": 0}
         elif part == "cmdopts":  # the command-buffer flags as this compile's options, not XLA_FLAGS
@@ -265,7 +268,7 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
     return overrides, options
 
 
-def hlo_stats(text: str, updates: int) -> dict:
+def hlo_stats(text: str, updates: int) -> dict:  # updates: the update loop's trips
     """What the compiled train call runs as GEMMs (so a compile option can be seen to have acted)
     and its update loop's kernels per trip and dependent-chain depth (``benchmarks.hlo_census``)."""
     from benchmarks.hlo_census import summarise
@@ -292,7 +295,7 @@ def measure_update(variant: str, n: int, calls: int, small: bool = False, goal_r
     compiled = lowered.compile(options) if options else lowered.compile()
     compile_s = _now() - t
     text = compiled.as_text()
-    stats = hlo_stats(text, config.updates_per_step)
+    stats = hlo_stats(text, update_loop_trips(config))
     if hlo_dir:  # the optimized HLO, for python -m benchmarks.hlo_census --hlo-in
         import gzip
 
@@ -335,7 +338,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
-                    "fold, wide, wfirst, fcarry, frows, flat, twin, parallel, seq, psac, unroll<k>, updates<n>")
+                    "fold, wide, wfirst, fcarry, frows, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

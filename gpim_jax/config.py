@@ -367,6 +367,14 @@ class GPIMConfig:
     # per trip), so both are slower (session 44, N = 1024: "flat" 5.335 s against 4.911 s on an H100,
     # "rows" 5.331 s against 5.092 s on an H200): "tree".
     update_carry: str = "tree"
+    # Updates per reading of the update loop's metrics (losses, q, α, entropy, q_φ's accuracy,
+    # π_θ's replay reward). 1: every update reports its own, and the train step's metrics are their
+    # mean. k > 1: the loop runs updates_per_step / k chunks of k updates that compute no metrics,
+    # and after each chunk reads them once from a trial update on fresh replay batches that is not
+    # applied (its forward passes; XLA drops the rest); the step's metrics are the mean of those
+    # readings. The same learning (the same draws and updates); fewer kernels per update on a GPU,
+    # one more copy of the update's forward passes to compile.
+    metrics_every: int = 1
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
     steps_per_call: int = 5  # train_steps scanned inside one jitted call (between host logs)
@@ -428,6 +436,11 @@ class GPIMConfig:
         _check(self.update_unroll >= 1, f"update_unroll must be >= 1, got {self.update_unroll}")
         _check(self.update_carry in ("tree", "flat", "rows"),
                f"update_carry must be 'tree', 'flat' or 'rows', got {self.update_carry!r}")
+        _check(self.metrics_every >= 1, f"metrics_every must be >= 1, got {self.metrics_every}")
+        _check(self.metrics_every == 1 or self.updates_per_step % self.metrics_every == 0,
+               f"metrics_every ({self.metrics_every}) must divide updates_per_step ({self.updates_per_step})")
+        _check(self.metrics_every == 1 or self.update_carry == "tree",
+               f"metrics_every > 1 needs update_carry 'tree', got {self.update_carry!r}")
         _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")
         _check(self.total_env_steps > 0, f"total_env_steps must be > 0, got {self.total_env_steps}")
         _check(self.steps_per_call >= 1, f"steps_per_call must be >= 1, got {self.steps_per_call}")

@@ -157,8 +157,11 @@ class Discriminator:
         ones; 0 where a batch has none)."""
         # each member learns on its own: the loss is the mean of the members' own −log q_e
         member = self.member_log_probs(params, view)
-        logq = jnp.take_along_axis(member, jnp.broadcast_to(skill[None, ..., None], member.shape[:-1] + (1,)),
-                                   axis=-1)[..., 0].mean(axis=0)
+        # log q_e(ω|view) read through a one-hot mask, not take_along_axis: the same values, but
+        # its gradient is an elementwise select that fuses with log_softmax's, where a gather's is
+        # a scatter (two more kernels per update on a GPU: benchmarks/s44/call6/hlo)
+        hot = skill[None, ..., None] == jnp.arange(self.num_skills)
+        logq = jnp.sum(jnp.where(hot, member, 0.0), axis=-1).mean(axis=0)
         hit = (jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32)
         m = self.mask(view, goalless_on)
         if m is None:

@@ -772,7 +772,8 @@ class GPIM:
     def learn(self, mu: SACState, theta: SACState, disc, mu_buffer, theta_buffer, env_steps, key):
         """``updates_per_step`` learn steps in one ``lax.scan`` (unrolled ``update_unroll``
         times). A pure function of the learners and the two replay buffers, usable on its own.
-        Returns ``(mu, theta, disc, metrics)``, each metric stacked over the updates."""
+        Returns ``(mu, theta, disc, metrics)``, each metric stacked over the updates (with
+        ``metrics_every`` k > 1: over its updates_per_step / k readings)."""
         cfg = self.config
         layout = []  # the metrics' tree and dtypes, found when the loop body is traced
 
@@ -801,6 +802,22 @@ class GPIM:
 
             (flat, rest), packed = jax.lax.scan(flat_step, (flat, rest), draws, unroll=cfg.update_unroll)
             carry = unpack_floats(flat, rest, carry_layout)
+        elif cfg.metrics_every > 1:  # chunks of k quiet updates, each followed by one metrics reading
+            k = cfg.metrics_every
+            chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
+            n_chunks = cfg.updates_per_step // k
+            reads = jax.vmap(lambda kk: self.draws(kk, mu_buffer, theta_buffer))(
+                jax.random.split(jax.random.fold_in(key, 1), n_chunks))
+
+            def quiet(c, d):  # an update whose metrics nothing reads: XLA computes none of them
+                return self.learn_step(c, None, mu_buffer, theta_buffer, env_steps, draws=d)[0], None
+
+            def chunk(c, xs):
+                d_k, d_read = xs
+                c, _ = jax.lax.scan(quiet, c, d_k, unroll=cfg.update_unroll)
+                return c, step(c, d_read)[1]  # the trial update's metrics; its learners are dropped
+
+            carry, packed = jax.lax.scan(chunk, carry, (chunked, reads))
         else:
             carry, packed = jax.lax.scan(step, carry, draws, unroll=cfg.update_unroll)
         if self.fuse:

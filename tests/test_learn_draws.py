@@ -66,3 +66,54 @@ def test_learn_is_a_loop_of_learn_steps_with_their_own_keys():
         for a, b in zip(jax.tree_util.tree_leaves(got.params), jax.tree_util.tree_leaves(want.params)):
             np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(m["theta/reward"], mk["theta/reward"])
+
+
+def test_metrics_every_reads_metrics_from_a_trial_update_and_learns_the_same():
+    """``metrics_every`` k: the learners after the loop are those of k = 1 (the same draws and
+    updates; metrics off the loop change nothing they learn), and the metrics are, per chunk of k
+    updates, those of one more update on the chunk's reading draws, not applied."""
+    k, U = 2, 4
+    cfg1 = tiny_config(updates_per_step=U)
+    cfgk = tiny_config(updates_per_step=U, metrics_every=k)
+    g1, state = _filled(cfg1)
+    gk = GPIM(cfgk, make_env(cfgk.env))
+    key = jax.random.PRNGKey(7)
+    args = (state.mu_buffer, state.theta_buffer, state.env_steps)
+    mu1, th1, d1, m1 = jax.jit(g1.learn)(state.mu, state.theta, state.disc, *args, key)
+    muk, thk, dk, mk = jax.jit(gk.learn)(state.mu, state.theta, state.disc, *args, key)
+    for a, b in zip(jax.tree_util.tree_leaves((mu1, th1, d1)), jax.tree_util.tree_leaves((muk, thk, dk))):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    assert set(mk) == set(m1) and all(v.shape == (U // k,) for v in mk.values())
+    # by hand: k updates on the first k draws, then the trial update's metrics on the reading draws
+    draws = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(key, U))
+    reads = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(jax.random.fold_in(key, 1), U // k))
+    carry = (stack(state.mu, state.theta), None, state.disc) if g1.fuse else (state.mu, state.theta, state.disc)
+    one = jax.jit(lambda c, d: g1.learn_step(c, None, *args, draws=d))
+    for c_i in range(U // k):
+        for i in range(c_i * k, (c_i + 1) * k):
+            carry, _ = one(carry, jax.tree_util.tree_map(lambda x: x[i], draws))
+        _, want = one(carry, jax.tree_util.tree_map(lambda x: x[c_i], reads))
+        for name in m1:
+            np.testing.assert_allclose(mk[name][c_i], want[name], rtol=1e-5, atol=1e-6, err_msg=name)
+    # a reading is not a training batch's: the loop's own first-chunk metrics differ from it
+    assert not np.allclose(np.asarray(m1["mu/critic_loss"][:k]).mean(), mk["mu/critic_loss"][0])
+    # the train step with it: the same learners and metric names as k = 1, every metric finite
+    s1, m1_step = jax.jit(make_train_step(cfg1, make_env(cfg1.env)))(state)
+    sk, mk_step = jax.jit(make_train_step(cfgk, make_env(cfgk.env)))(state)
+    assert set(mk_step) == set(m1_step) and all(np.isfinite(np.asarray(v)).all() for v in mk_step.values())
+    for a, b in zip(jax.tree_util.tree_leaves((s1.mu.params, s1.disc.params)),
+                    jax.tree_util.tree_leaves((sk.mu.params, sk.disc.params))):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_metrics_every_must_divide_the_updates():
+    import pytest
+
+    from gpim_jax.config import ConfigError
+
+    with pytest.raises(ConfigError, match="metrics_every"):
+        tiny_config(updates_per_step=6, metrics_every=4)
+    with pytest.raises(ConfigError, match="metrics_every"):
+        tiny_config(updates_per_step=4, metrics_every=2, update_carry="flat")
+    with pytest.raises(ConfigError, match="metrics_every"):
+        tiny_config(metrics_every=0)

@@ -81,6 +81,33 @@ def test_discriminator_reward_is_log_softmax_minus_log_prior():
     np.testing.assert_allclose(total, 1.0, rtol=1e-5)
 
 
+def test_discriminator_loss_and_gradient_are_minus_log_q_at_the_skill():
+    """q_φ's loss reads log q_e(ω|view) through a one-hot mask; it must equal −mean log q_e(ω|view)
+    read by index, its gradient too, for one member, an ensemble and with a mask of views."""
+    K, n = 6, 40
+    views = jax.random.uniform(jax.random.PRNGKey(1), (n, 2)) * 10
+    skills = jax.random.randint(jax.random.PRNGKey(2), (n,), 0, K)
+    informative = lambda v: v[..., 0] > 4.0  # noqa: E731
+    for cfg, inf in ((DiscConfig(hidden=16), None), (DiscConfig(hidden=16, ensemble=3), None),
+                     (DiscConfig(hidden=16, goalless_log_q=-3.0), informative)):
+        disc = Discriminator(cfg, K, (0.0, 0.0), (10.0, 10.0), informative=inf)
+        params = disc.init(jax.random.PRNGKey(0)).params
+
+        def by_index(p):
+            member = disc.member_log_probs(p, views)  # [E, n, K]
+            logq = member[:, jnp.arange(n), skills].mean(0)
+            w = jnp.ones(n) if inf is None else inf(views).astype(jnp.float32)
+            return -(w * logq).sum() / jnp.maximum(w.sum(), 1.0)
+
+        loss = lambda p: disc.loss(p, views, skills)[0]  # noqa: E731
+        (got, g_got), (want, g_want) = jax.jit(lambda p: (jax.value_and_grad(loss)(p),
+                                                          jax.value_and_grad(by_index)(p)))(params)
+        np.testing.assert_allclose(got, want, rtol=1e-6)
+        assert float(got) > 0.5  # an untrained q_φ over 6 skills: about log 6
+        for a, b in zip(jax.tree_util.tree_leaves(g_got), jax.tree_util.tree_leaves(g_want)):
+            np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+
+
 def test_discriminator_learns_to_separate_skills():
     K = 4
     disc = Discriminator(DiscConfig(hidden=32, lr=1e-2), K, view_low=(0.0, 0.0), view_high=(10.0, 10.0))

@@ -63,6 +63,17 @@ def test_update_variant_parts_combine():
     assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
     assert opts == {"xla_gpu_enable_cublaslt": True, "xla_gpu_enable_triton_gemm": False}
     assert sv.variant_settings("wide+unroll2") == ({"sac": {"wide_critic": True}, "update_unroll": 2}, None)
+    assert sv.variant_settings("metrics64+unroll2") == ({"metrics_every": 64, "update_unroll": 2}, None)
+
+
+def test_update_loop_trips_follow_the_chunks_and_the_unroll():
+    from benchmarks.hlo_census import update_loop_trips
+    from tests.conftest import tiny_config
+
+    assert update_loop_trips(tiny_config(updates_per_step=64)) == 64
+    assert update_loop_trips(tiny_config(updates_per_step=64, update_unroll=2)) == 32
+    assert update_loop_trips(tiny_config(updates_per_step=64, metrics_every=16)) == 16
+    assert update_loop_trips(tiny_config(updates_per_step=64, metrics_every=16, update_unroll=4)) == 4
     with pytest.raises(SystemExit):
         sv.main(["--update-variants", "parallel+fast", "--out", "/nonexistent/x.json"])
 
