@@ -371,8 +371,8 @@ class GPIMConfig:
     # π_θ's replay reward). 1: every update reports its own, and the train step's metrics are their
     # mean. k > 1: the loop runs updates_per_step / k chunks of k updates that compute no metrics,
     # and after each chunk reads them once from a trial update on fresh replay batches that is not
-    # applied (its forward passes; XLA drops the rest); the step's metrics are the mean of those
-    # readings. The same learning (the same draws and updates); fewer kernels per update on a GPU,
+    # applied (XLA keeps what the metrics need: in the parallel order, the forward passes); the
+    # step's metrics are the mean of those readings. The same learning (the same draws and updates); fewer kernels per update on a GPU,
     # one more copy of the update's forward passes to compile.
     metrics_every: int = 1
     buffer_size: int = 100_000  # transitions per policy
