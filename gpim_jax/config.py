@@ -372,8 +372,9 @@ class GPIMConfig:
     # mean. k > 1: the loop runs updates_per_step / k chunks of k updates that compute no metrics,
     # and after each chunk reads them once from a trial update on fresh replay batches that is not
     # applied (XLA keeps what the metrics need: in the parallel order, the forward passes); the
-    # step's metrics are the mean of those readings. The same learning (the same draws and updates); fewer kernels per update on a GPU,
-    # one more copy of the update's forward passes to compile.
+    # step's metrics are the mean of those readings. The same learning (the same draws and
+    # updates); fewer kernels per update on a GPU (not yet measured there), one more copy of the
+    # update to compile (this CPU: 27% more XLA time; benchmarks/RESULTS.md, session 45).
     metrics_every: int = 1
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
