@@ -348,9 +348,6 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_flat": {"lockstep_layout": "flat"},  # the lockstep env step as one vmap over [2B] (session 38)
     "_fold": {"sac": {"fold_bias": True}, "disc": {"fold_bias": True}},  # biases inside the matmuls (session 43)
     "_unroll2": {"update_unroll": 2},  # two updates per trip of the update loop
-    "_fcarry": {"update_carry": "flat"},  # the update loop carries the learners as one float32 vector
-    "_frows": {"update_carry": "rows"},  # ... their hidden-wide leaves as the rows of one matrix
-    "_wide": {"sac": {"wide_critic": True}},  # the stacked critic as one wide MLP (session 43)
     "_wfirst": {"sac": {"wide_first": True}},  # its first layer as one Dense over both heads (session 44)
     "_stackfirst": {"sac": {"wide_first": False}},  # the stacked first layer (the default before session 44)
     "_metrics64": {"metrics_every": 64},  # the update loop's metrics read once per 64 updates (session 45)

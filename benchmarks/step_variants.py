@@ -23,7 +23,9 @@ each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_u
 ``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags`` given to this compile as its
 options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
 ``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
-and ``disc.fold_bias``), ``wide`` (``sac.wide_critic``), ``wfirst`` (``sac.wide_first``), ``fcarry`` / ``frows`` (``update_carry = "flat"`` / ``"rows"``), ``metrics<k>`` (``metrics_every = k``); parts join with ``+``
+and ``disc.fold_bias``), ``wfirst`` (``sac.wide_first``), ``metrics<k>`` (``metrics_every = k``;
+``wide``, ``fcarry`` and ``frows`` measured options of sessions 43–44 that session 45 removed: run
+them at commit 8ff7346); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run. Each
 row's ``hlo`` counts its compiled HLO's GEMM calls (Triton fusions, cuBLASLt, cuBLAS) and the
 update loop's kernels and depth; ``--hlo-dir`` keeps the HLO.
@@ -216,7 +218,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wide|wfirst|fcarry|frows|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wfirst|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*"
 
 
 def compile_options(flags) -> dict:
@@ -245,14 +247,8 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
         elif part == "fold":  # biases inside the matmuls (networks.FoldedDense), SAC and q_φ
             overrides["sac"] = {**overrides.get("sac", {}), "fold_bias": True}
             overrides["disc"] = {**overrides.get("disc", {}), "fold_bias": True}
-        elif part == "wide":  # the stacked critic as one wide MLP (networks.wide_twin)
-            overrides["sac"] = {**overrides.get("sac", {}), "wide_critic": True}
         elif part == "wfirst":  # the stacked critic's first layer as one Dense over both heads
             overrides["sac"] = {**overrides.get("sac", {}), "wide_first": True}
-        elif part == "fcarry":  # the update loop carries the learners' float32 leaves as one vector
-            overrides["update_carry"] = "flat"
-        elif part == "frows":  # ... only its hidden-wide leaves, as the rows of one matrix
-            overrides["update_carry"] = "rows"
         elif part == "flat":
             overrides["lockstep_layout"] = "flat"
         elif part == "twin":
@@ -338,7 +334,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
-                    "fold, wide, wfirst, fcarry, frows, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>")
+                    "fold, wfirst, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

@@ -59,19 +59,13 @@ class SACConfig:
     # slower there (one H100, N = 1024 train call +8.8%, session 43: XLA put slice kernels where the
     # bias adds were, and the GEMMs are 257 wide), so off.
     fold_bias: bool = False
-    # The stacked critic's two heads applied as one MLP twice as wide (networks.wide_twin: layer 0
-    # both kernels side by side, then block-diagonal layers) instead of a vmap over the heads: the
-    # same parameters and function, no transposes of a heads axis between layers on a GPU. Measured
-    # slower (session 44, one H200, N = 1024: 5.185 s against 4.946 s per train call; its update
-    # loop has 119 kernels, 29 deep, against 103 and 25), so off.
-    wide_critic: bool = False
     # The stacked critic's first layer stored and applied as one Dense over both heads
     # (networks.wide_first_params: kernel [in, 2·hidden]), the later layers stacked as before: the
     # same function and initial weights. On a GPU it takes the layout changes of the first kernel's
     # Adam moments (two transposes, two copies per update) off the update loop: 99 kernels per
     # update instead of 103, train call 4.994 s against 5.043 s (session 44, one H200, N = 1024,
-    # benchmarks/s44/wfirst.sh). Applies where the stacked critic does, without wide_critic or
-    # fold_bias (which keep the stacked parameters).
+    # benchmarks/s44/wfirst.sh). Applies where the stacked critic does, without fold_bias (which
+    # keeps the stacked parameters).
     wide_first: bool = True
     # Object-attention networks (networks.ObjectAttention; envs that declare ``object_slots``):
     # the goal features enter the actor and critics only through a softmax attention over the
@@ -156,8 +150,6 @@ class SACConfig:
                f"sac.target_bound must be > 0 or null, got {self.target_bound}")
         _check(not (self.goal_linear and self.object_attention),
                "sac.goal_linear and sac.object_attention exclude each other (set one)")
-        _check(not (self.wide_critic and self.fold_bias), "sac.wide_critic and sac.fold_bias exclude each other")
-        _check(not self.wide_critic or self.stacked_critic, "sac.wide_critic needs sac.stacked_critic")
         _check(self.attention_toward == 0 or self.object_attention or self.theta_object_attention,
                "sac.attention_toward needs sac.object_attention or sac.theta_object_attention")
         _check(not self.attention_hide_identity or self.object_attention or self.theta_object_attention,
@@ -358,15 +350,6 @@ class GPIMConfig:
     # Iterations of the update loop per loop trip (``lax.scan(unroll=...)``); same results, a
     # longer compile. On a GPU each trip of an XLA loop costs host-side launch work.
     update_unroll: int = 1
-    # How the update loop carries the learners (GPIM.learn): "tree", their parameter trees as they
-    # are, or "flat", every float32 leaf (parameters, targets, Adam moments, log α) packed into one
-    # vector between trips and unpacked at the top of each, or "rows", only the float32 leaves whose
-    # last axis is sac.hidden wide, as the rows of one [R, hidden] matrix. The same updates. On a GPU
-    # XLA does write the packed leaves' optimiser steps as one kernel, but it copies each weight back
-    # out of the packed array before its matmul (one slice kernel per weight, and the whole array once
-    # per trip), so both are slower (session 44, N = 1024: "flat" 5.335 s against 4.911 s on an H100,
-    # "rows" 5.331 s against 5.092 s on an H200): "tree".
-    update_carry: str = "tree"
     # Updates per reading of the update loop's metrics (losses, q, α, entropy, q_φ's accuracy,
     # π_θ's replay reward). 1: every update reports its own, and the train step's metrics are their
     # mean. k > 1: the loop runs updates_per_step / k chunks of k updates that compute no metrics,
@@ -435,13 +418,9 @@ class GPIMConfig:
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
         _check(self.update_unroll >= 1, f"update_unroll must be >= 1, got {self.update_unroll}")
-        _check(self.update_carry in ("tree", "flat", "rows"),
-               f"update_carry must be 'tree', 'flat' or 'rows', got {self.update_carry!r}")
         _check(self.metrics_every >= 1, f"metrics_every must be >= 1, got {self.metrics_every}")
         _check(self.metrics_every == 1 or self.updates_per_step % self.metrics_every == 0,
                f"metrics_every ({self.metrics_every}) must divide updates_per_step ({self.updates_per_step})")
-        _check(self.metrics_every == 1 or self.update_carry == "tree",
-               f"metrics_every > 1 needs update_carry 'tree', got {self.update_carry!r}")
         _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")
         _check(self.total_env_steps > 0, f"total_env_steps must be > 0, got {self.total_env_steps}")
         _check(self.steps_per_call >= 1, f"steps_per_call must be >= 1, got {self.steps_per_call}")
@@ -557,6 +536,13 @@ class GPIMConfig:
         sac.setdefault("stacked_critic", False)  # runs saved before it existed: two critic networks
         sac.setdefault("parallel_update", False)  # runs saved before it was the default: sequential
         sac.setdefault("wide_first", False)  # runs saved before it existed: the stacked first layer
+        # options of sessions 43–44 removed in session 45 (measured slower); saved at their
+        # defaults they changed nothing
+        for sub, name, default in ((sac, "wide_critic", False), (raw, "update_carry", "tree")):
+            value = sub.pop(name, default)
+            if value != default:
+                raise ConfigError(f"this run was saved with {name} = {value!r}, an option removed in session 45; "
+                                  "resume it with commit 8ff7346")
         raw["sac"] = SACConfig(**sac)
         raw["disc"] = DiscConfig(**raw.get("disc", {}))
         raw["encoder"] = EncoderConfig(**raw.get("encoder", {}))

@@ -275,9 +275,6 @@ class StackedTwinCritic(nn.Module):
 
     hidden: Sequence[int]
     fold_bias: bool = False  # biases inside the matmuls (FoldedDense): the same parameters
-    # The same parameters applied as one wide MLP over both heads (:func:`wide_twin`) instead of
-    # a vmap over them: no heads axis in the activations, so no transposes between the layers.
-    wide: bool = False
     # The first layer of both heads stored and applied as one Dense twice as wide
     # (``params/first/{kernel [in, 2·h0], bias [2·h0]}``, head i in columns i·h0 …), the later
     # layers stacked as above (``heads/Dense_{i-1}``): the parameters of
@@ -288,8 +285,8 @@ class StackedTwinCritic(nn.Module):
     def __call__(self, features, action):
         x = jnp.concatenate([features, action], axis=-1)
         if self.wide_first:
-            if self.wide or self.fold_bias:
-                raise ValueError("StackedTwinCritic: wide_first combines with neither wide nor fold_bias")
+            if self.fold_bias:
+                raise ValueError("StackedTwinCritic: wide_first does not combine with fold_bias")
             h0 = self.hidden[0]
             h = nn.relu(nn.Dense(2 * h0, name="first")(x))  # [..., 2·h0]
             h = jnp.moveaxis(h.reshape(h.shape[:-1] + (2, h0)), -2, 0)  # [2, ..., h0]
@@ -298,28 +295,7 @@ class StackedTwinCritic(nn.Module):
             return rest(tuple(self.hidden[1:]), out=1, name="heads")(h)[..., 0]
         heads = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True}, in_axes=None,
                         out_axes=0, axis_size=2)
-        mlp = heads(self.hidden, out=1, fold_bias=self.fold_bias, name="heads")
-        if not self.wide:
-            return mlp(x)[..., 0]
-        if self.fold_bias:
-            raise ValueError("StackedTwinCritic: wide and fold_bias do not combine")
-        if self.is_initializing():  # creates the heads' parameters, as without wide
-            mlp(x)
-        return wide_twin(self.variables["params"]["heads"], x, len(self.hidden))
-
-
-def wide_twin(heads: dict, x, layers: int):
-    """StackedTwinCritic's function on its parameters ``heads`` (``Dense_i/{kernel [2, in, out],
-    bias [2, out]}``) as one MLP twice as wide: layer 0 reads x with both heads' kernels side by
-    side, each later layer is block-diagonal in the two heads. Returns ``[2, ...]``."""
-    h = x
-    for i in range(layers + 1):
-        k, b = heads[f"Dense_{i}"]["kernel"], heads[f"Dense_{i}"]["bias"]
-        w = jnp.concatenate([k[0], k[1]], axis=-1) if i == 0 else jax.scipy.linalg.block_diag(k[0], k[1])
-        h = h @ w + jnp.concatenate([b[0], b[1]], axis=-1)
-        if i < layers:
-            h = nn.relu(h)
-    return jnp.moveaxis(h, -1, 0)  # [..., 2] -> [2, ...]
+        return heads(self.hidden, out=1, fold_bias=self.fold_bias, name="heads")(x)[..., 0]
 
 
 def wide_first_params(stacked: dict, layers: int) -> dict:

@@ -32,8 +32,8 @@ from gpim_jax.networks import (
     TwinCritic,
     TwinDiscreteCritic,
     stack_twin_params,
-    wide_first_params,
     tanh_gaussian,
+    wide_first_params,
 )
 
 
@@ -124,15 +124,14 @@ class SAC:
 
     @property
     def wide_first(self) -> bool:
-        """``sac.wide_first`` where it applies: the stacked critic without wide_critic / fold_bias."""
-        cfg = self.config
-        return bool(cfg.wide_first) and self.stacked_critic and not cfg.wide_critic and not cfg.fold_bias
+        """``sac.wide_first`` where it applies: the stacked critic without fold_bias."""
+        return bool(self.config.wide_first) and self.stacked_critic and not self.config.fold_bias
 
     @property
     def critic(self) -> TwinCritic | StackedTwinCritic:
         if self.stacked_critic:
             return StackedTwinCritic((self.config.hidden,) * self.config.layers, fold_bias=self.config.fold_bias,
-                                     wide=self.config.wide_critic, wide_first=self.wide_first)
+                                     wide_first=self.wide_first)
         return TwinCritic((self.config.hidden,) * self.config.layers, **self.net_kwargs)
 
     @property

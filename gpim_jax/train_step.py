@@ -29,7 +29,6 @@ replicated.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import chex
@@ -790,19 +789,7 @@ class GPIM:
         # by update, as learn_step draws from that update's key)
         draws = jax.vmap(lambda k: self.draws(k, mu_buffer, theta_buffer))(jax.random.split(key, cfg.updates_per_step))
         carry = (stack(mu, theta), None, disc) if self.fuse else (mu, theta, disc)
-        if cfg.update_carry != "tree":  # the float32 leaves travel between trips as one array
-            width = cfg.sac.hidden if cfg.update_carry == "rows" else None
-            flat, rest, carry_layout = pack_floats(carry, width)
-
-            def flat_step(c, d):
-                new, out = step(unpack_floats(*c, carry_layout), d)
-                new_flat, new_rest, new_layout = pack_floats(new, width)
-                assert new_layout == carry_layout, "an update changed the learners' tree, shapes or dtypes"
-                return (new_flat, new_rest), out
-
-            (flat, rest), packed = jax.lax.scan(flat_step, (flat, rest), draws, unroll=cfg.update_unroll)
-            carry = unpack_floats(flat, rest, carry_layout)
-        elif cfg.metrics_every > 1:  # chunks of k quiet updates, each followed by one metrics reading
+        if cfg.metrics_every > 1:  # chunks of k quiet updates, each followed by one metrics reading
             k = cfg.metrics_every
             chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
             n_chunks = cfg.updates_per_step // k
@@ -891,45 +878,6 @@ class GPIM:
 def next_goal_views(goal_views):
     """Trajectory goal views ``[T, B, d]`` -> the next step's, g_{t+1}'s (the last one repeated)."""
     return jnp.concatenate([goal_views[1:], goal_views[-1:]], axis=0)
-
-
-def pack_floats(tree, width: int | None = None):
-    """``tree`` -> ``(flat, rest, layout)``: its float32 leaves raveled and concatenated in leaf
-    order into one vector, its other leaves (integer counts, keys) as a list, and the static
-    ``layout`` (tree structure, which leaves are packed, their shapes) that :func:`unpack_floats`
-    inverts. With ``width``, only the float32 leaves whose last axis is ``width`` wide are
-    packed, as the rows of one ``[R, width]`` matrix (each leaf a block of whole rows); the rest
-    stay in ``rest``. ``config.update_carry`` ("flat" / "rows") carries the update loop's learners
-    this way."""
-    leaves, treedef = jax.tree_util.tree_flatten(tree)
-
-    def packed(x):
-        return jnp.result_type(x) == jnp.float32 and (width is None or (jnp.ndim(x) >= 1 and x.shape[-1] == width))
-
-    is_packed = tuple(bool(packed(x)) for x in leaves)
-    row = (-1,) if width is None else (-1, width)
-    parts = [jnp.reshape(x, row) for x, f in zip(leaves, is_packed) if f]
-    flat = jnp.concatenate(parts) if parts else jnp.zeros((0,) + row[1:], jnp.float32)
-    rest = [x for x, f in zip(leaves, is_packed) if not f]
-    shapes = tuple(tuple(x.shape) for x, f in zip(leaves, is_packed) if f)
-    return flat, rest, (treedef, is_packed, shapes)
-
-
-def unpack_floats(flat, rest, layout):
-    """The inverse of :func:`pack_floats`: each packed leaf is a slice of ``flat`` (of whole rows
-    when it is a matrix)."""
-    treedef, is_packed, shapes = layout
-    per_row = math.prod(flat.shape[1:])
-    leaves, offset, shape_of, other = [], 0, iter(shapes), iter(rest)
-    for f in is_packed:
-        if f:
-            shape = next(shape_of)
-            rows = math.prod(shape) // per_row
-            leaves.append(flat[offset:offset + rows].reshape(shape))
-            offset += rows
-        else:
-            leaves.append(next(other))
-    return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
 def stack(a, b):

@@ -114,6 +114,4 @@ def test_metrics_every_must_divide_the_updates():
     with pytest.raises(ConfigError, match="metrics_every"):
         tiny_config(updates_per_step=6, metrics_every=4)
     with pytest.raises(ConfigError, match="metrics_every"):
-        tiny_config(updates_per_step=4, metrics_every=2, update_carry="flat")
-    with pytest.raises(ConfigError, match="metrics_every"):
         tiny_config(metrics_every=0)

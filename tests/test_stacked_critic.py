@@ -130,43 +130,21 @@ def test_saved_configs_keep_their_critic_layout():
     assert GPIMConfig.from_json(json.dumps(old)).sac.wide_first is False
 
 
-def test_wide_critic_is_the_stacked_critic():
-    """``sac.wide_critic``: the stacked critic's parameters (the same tree and initial values)
-    applied as one wide MLP (layer 0 side by side, block-diagonal layers): the same Q values on
-    any parameters, and the same SAC updates."""
-    k = jax.random.split(jax.random.PRNGKey(0), 4)
-    feat, act = jax.random.normal(k[0], (7, 5)), jax.random.uniform(k[1], (7, 2), minval=-1, maxval=1)
-    stacked, wide = StackedTwinCritic((16, 16)), StackedTwinCritic((16, 16), wide=True)
-    p = stacked.init(k[2], feat, act)
-    _close(wide.init(k[2], feat, act), p, tol=0)
-    leaves, tree = jax.tree_util.tree_flatten(p)
-    p = jax.tree_util.tree_unflatten(tree, [x + 0.3 * jax.random.normal(k[3], x.shape) for x in leaves])
-    with jax.default_matmul_precision("highest"):
-        q_stack, q_wide = stacked.apply(p, feat, act), wide.apply(p, feat, act)
-    assert q_wide.shape == (2, 7)
-    np.testing.assert_allclose(q_wide, q_stack, rtol=1e-5, atol=1e-5)
-    assert float(jnp.abs(q_stack[0] - q_stack[1]).max()) > 1e-3  # two different heads, in order
+def test_saved_configs_with_removed_options():
+    """Runs saved in sessions 43–44 carry sac.wide_critic and update_carry (removed in session 45):
+    at their defaults they read back; a run that had one switched on gets a one-line error."""
+    import json
 
-    sacs = [SAC(SACConfig(hidden=16, batch_size=8, learn_alpha=True, wide_critic=w, wide_first=False), action_size=2, state_size=4)
-            for w in (False, True)]
-    obs = Obs(jnp.zeros((1, 4)), jnp.zeros((1, 3)))
-    states = [s.init(jax.random.PRNGKey(1), obs) for s in sacs]
-    with jax.default_matmul_precision("highest"):
-        for i in range(3):
-            tr, key = _batch(jax.random.PRNGKey(10 + i)), jax.random.PRNGKey(20 + i)
-            states = [jax.jit(s.update)(st, tr, key)[0] for s, st in zip(sacs, states)]
-    _close(states[1].params, states[0].params)
-    _close(states[1].target_params, states[0].target_params)
-    _close(states[1].critic_opt_state, states[0].critic_opt_state)
+    from gpim_jax.config import ConfigError, GPIMConfig
 
-
-def test_wide_critic_bad_combinations_fail_at_config_time():
-    from gpim_jax.config import ConfigError
-
-    for bad in ({"wide_critic": True, "fold_bias": True}, {"wide_critic": True, "stacked_critic": False}):
-        with pytest.raises(ConfigError, match="sac.wide_critic"):
-            SACConfig(**bad)
-    assert SACConfig(wide_critic=True).wide_critic
+    saved = json.loads(GPIMConfig().to_json())
+    saved["sac"]["wide_critic"], saved["update_carry"] = False, "tree"
+    assert GPIMConfig.from_json(json.dumps(saved)) == GPIMConfig()
+    for sub, name, value in (("sac", "wide_critic", True), (None, "update_carry", "flat")):
+        bad = json.loads(json.dumps(saved))
+        (bad[sub] if sub else bad)[name] = value
+        with pytest.raises(ConfigError, match=f"{name} = {value!r}, an option removed"):
+            GPIMConfig.from_json(json.dumps(bad))
 
 
 def test_wide_first_is_the_stacked_critic():
@@ -205,8 +183,8 @@ def test_wide_first_is_the_stacked_critic():
     for m in ("mu", "nu"):
         _close(getattr(states[1].critic_opt_state[0], m)["critic"],
                wide_first_params(getattr(states[0].critic_opt_state[0], m)["critic"], 2))
-    # it applies only to the stacked critic's own layout: not with wide_critic, fold_bias or two networks
-    for other in ({"wide_critic": True}, {"stacked_critic": False}, {"fold_bias": True}):
+    # it applies only to the stacked critic's own layout: not with fold_bias or two networks
+    for other in ({"stacked_critic": False}, {"fold_bias": True}):
         sac = SAC(SACConfig(hidden=16, **other), action_size=2, state_size=4)
         assert not sac.wide_first
         assert "first" not in sac.init(jax.random.PRNGKey(1), obs).params["critic"]["params"]

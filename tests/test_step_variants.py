@@ -62,7 +62,6 @@ def test_update_variant_parts_combine():
     over, opts = sv.variant_settings("fold+lt+notriton+twin")
     assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
     assert opts == {"xla_gpu_enable_cublaslt": True, "xla_gpu_enable_triton_gemm": False}
-    assert sv.variant_settings("wide+unroll2") == ({"sac": {"wide_critic": True}, "update_unroll": 2}, None)
     assert sv.variant_settings("metrics64+unroll2") == ({"metrics_every": 64, "update_unroll": 2}, None)
 
 

@@ -1,3 +1,4 @@
+# (Session 45 removed the option this measures; run it at commit 8ff7346.)
 # Issue 5, prepared in session 43, not yet run (~450 s): the stacked critic applied as one wide MLP
 # (sac.wide_critic: layer 0 both heads' kernels side by side, then block-diagonal layers; the same
 # parameters and function, tests/test_stacked_critic.py), meant to take the heads-axis transpose
