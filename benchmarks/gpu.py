@@ -56,6 +56,7 @@ import functools
 import gc
 import inspect
 import json
+import math
 import os
 import platform
 import sys
@@ -367,13 +368,17 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, va
     from gpim_jax.config import on_accelerator, preset, with_overrides
 
     config = preset(s.gpim_env, accelerator=on_accelerator())
+    variant_overrides = dict(VARIANTS[variant])
+    if "metrics_every" in variant_overrides:  # k must divide the updates: the CPU's small version
+        # runs a few updates per step, so it reads the metrics every gcd(k, updates) updates
+        variant_overrides["metrics_every"] = math.gcd(variant_overrides["metrics_every"], updates_per_step)
     # Algorithm 1's step as every benchmark row since session 5 measured it: the halfcheetah GPU
     # preset's π_θ hindsight relabelling and q_φ time input (session 37) are switched off here,
     # so the rows stay comparable across sessions (the ``_hindsight`` suffix switches them on)
     return with_overrides(config, {
         "num_envs": n, "updates_per_step": updates_per_step, "goal_render": goal_render,
         "theta_hindsight": 0.0,
-        **VARIANTS[variant],
+        **variant_overrides,
         "buffer_size": s.buffer_size, "steps_per_call": 1, "seed": s.seed,
         "sac": {"batch_size": s.batch_size, "hidden": s.hidden, "layers": s.layers, **VARIANTS[variant].get("sac", {})},
         "disc": {"hidden": s.hidden, "time_input": False, **VARIANTS[variant].get("disc", {})},

@@ -192,6 +192,10 @@ def test_variant_configs_and_their_ratios_beside_the_default():
     plain = gpim_config(s, 2, "state", 20, "_plain")
     assert plain.fuse_updates == "off" and plain.lockstep_rollouts == "off" and not plain.overlap_rollouts
     assert gpim_config(s, 2, "state", 20, "_overlap").overlap_rollouts
+    # metrics_every must divide the updates: 64 on the GPU's 3,200+ updates, gcd(64, u) in the small version
+    assert gpim_config(s, 2, "state", 3200, "_metrics64").metrics_every == 64
+    assert gpim_config(s, 2, "state", 20, "_metrics64").metrics_every == 4
+    assert gpim_config(s, 2, "state", 0, "_metrics64").metrics_every == 64
     from gpim_jax.train_step import GPIM
 
     image = GPIM(gpim_config(s, 2, "image", 20), make_env("nav2d"))  # P2's row: nothing compiles
