@@ -24,7 +24,7 @@ each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_u
 options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
 ``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
 and ``disc.fold_bias``), ``wfirst`` (``sac.wide_first``), ``metrics<k>`` (``metrics_every = k``;
-``wide``, ``fcarry`` and ``frows`` measured options of sessions 43–44 that session 45 removed: run
+``wide``, ``fcarry`` and ``frows``, options measured slower in sessions 43–44, are removed: run
 them at commit 8ff7346); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run. Each
 row's ``hlo`` counts its compiled HLO's GEMM calls (Triton fusions, cuBLASLt, cuBLAS) and the
