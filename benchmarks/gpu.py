@@ -352,6 +352,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_wfirst": {"sac": {"wide_first": True}},  # its first layer as one Dense over both heads (session 44)
     "_stackfirst": {"sac": {"wide_first": False}},  # the stacked first layer (the default before session 44)
     "_metrics64": {"metrics_every": 64},  # the update loop's metrics read once per 64 updates (session 45)
+    "_metrics64lazy": {"metrics_every": 64, "metrics_mode": "lazy"},  # the same, one copy of the update (session 47)
 }
 
 

@@ -24,6 +24,7 @@ each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_u
 options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
 ``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
 and ``disc.fold_bias``), ``wfirst`` (``sac.wide_first``), ``metrics<k>`` (``metrics_every = k``;
+with ``+lazy``, ``metrics_mode = "lazy"``;
 ``wide``, ``fcarry`` and ``frows``, options measured slower in sessions 43–44, are removed: run
 them at commit 8ff7346); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run. Each
@@ -236,6 +237,8 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
             overrides["updates_per_step"] = int(part[len("updates"):])
         elif part.startswith("metrics"):  # metrics_every: the loop's metrics read once per k updates
             overrides["metrics_every"] = int(part[len("metrics"):])
+        elif part == "lazy":  # with metrics<k>: metrics_mode "lazy" (one copy of the update)
+            overrides["metrics_mode"] = "lazy"
         elif part == "autotune0":
             options = {**(options or {}), "xla_gpu_autotune_level": 0}
         elif part == "cmdopts":  # the command-buffer flags as this compile's options, not XLA_FLAGS

@@ -359,6 +359,11 @@ class GPIMConfig:
     # updates); fewer kernels per update on a GPU (not yet measured there), one more copy of the
     # update to compile (this CPU: 27% more XLA time; benchmarks/RESULTS.md, session 45).
     metrics_every: int = 1
+    # how k > 1 reads them: "trial" (above), or "lazy": one copy of the update in the loop, its
+    # metrics' reductions inside a lax.cond taken on every k-th update (the metrics of that applied
+    # update; the same learning). This CPU: 281 ops per update against trial's 271 and the default's
+    # 309, XLA compile about the default's (benchmarks/s47/metrics_lazy/README.md); not yet on a GPU.
+    metrics_mode: Literal["trial", "lazy"] = "trial"
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
     steps_per_call: int = 5  # train_steps scanned inside one jitted call (between host logs)
@@ -418,6 +423,8 @@ class GPIMConfig:
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
         _check(self.update_unroll >= 1, f"update_unroll must be >= 1, got {self.update_unroll}")
+        _check(self.metrics_mode in ("trial", "lazy"),
+               f"metrics_mode must be trial or lazy, got {self.metrics_mode!r}")
         _check(self.metrics_every >= 1, f"metrics_every must be >= 1, got {self.metrics_every}")
         _check(self.metrics_every == 1 or self.updates_per_step % self.metrics_every == 0,
                f"metrics_every ({self.metrics_every}) must divide updates_per_step ({self.updates_per_step})")

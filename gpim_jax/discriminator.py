@@ -20,8 +20,24 @@ import optax
 from flax import struct
 
 from gpim_jax.config import DiscConfig
+from gpim_jax.lazy import Lazy
 from gpim_jax.networks import Discriminator as DiscriminatorNet
 from gpim_jax.networks import GaussianMixtureDensity
+
+
+def _masked_mean(x, m):
+    """The mean of ``x`` over the views ``m`` scores (all when None; 0 where it scores none)."""
+    if m is None:
+        return jnp.mean(x)
+    w = m.astype(jnp.float32)
+    return (w * x).sum() / jnp.maximum(w.sum(), 1.0)
+
+
+def _neg_masked_mean(x, m):
+    if m is None:
+        return -jnp.mean(x)
+    w = m.astype(jnp.float32)
+    return -(w * x).sum() / jnp.maximum(w.sum(), 1.0)
 
 
 @struct.dataclass
@@ -152,7 +168,7 @@ class Discriminator:
         logq = jnp.sum(w * self._floored(self.log_probs(params, view)), axis=-1)
         return self._goalless(logq, view, goalless_on) + jnp.log(float(self.num_skills))
 
-    def loss(self, params, view, skill, goalless_on=None):
+    def loss(self, params, view, skill, goalless_on=None, lazy=False):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
         ones; 0 where a batch has none)."""
         # each member learns on its own: the loss is the mean of the members' own −log q_e
@@ -162,26 +178,35 @@ class Discriminator:
         # a scatter (two more kernels per update on a GPU: benchmarks/s44/call6/hlo)
         hot = skill[None, ..., None] == jnp.arange(self.num_skills)
         logq = jnp.sum(jnp.where(hot, member, 0.0), axis=-1).mean(axis=0)
-        hit = (jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32)
         m = self.mask(view, goalless_on)
-        if m is None:
-            return -jnp.mean(logq), jnp.mean(hit)
-        w = m.astype(jnp.float32)
-        n = jnp.maximum(w.sum(), 1.0)
-        return -(w * logq).sum() / n, (w * hit).sum() / n
+        if lazy:  # internal: (loss, loss as a Lazy, accuracy as a Lazy), the reductions left to the reader
+            lq = jax.lax.stop_gradient(logq)
+            return (_neg_masked_mean(logq, m), Lazy(_neg_masked_mean, lq, m),
+                    Lazy(self._accuracy, jax.lax.stop_gradient(member), skill, m))
+        return _neg_masked_mean(logq, m), self._accuracy(member, skill, m)
 
-    def _objective(self, params, view, skill, goalless_on=None):
-        loss, acc = self.loss(params, view, skill, goalless_on)
-        aux = {"disc_loss": loss, "disc_accuracy": acc}
+    def _accuracy(self, member, skill, m):
+        """How often the mixture's most likely skill is ω, over the scored views."""
+        return _masked_mean((jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32), m)
+
+    def _objective(self, params, view, skill, goalless_on=None, lazy=False):
+        if lazy:
+            loss, lazy_loss, acc = self.loss(params, view, skill, goalless_on, lazy=True)
+            aux = {"disc_loss": lazy_loss, "disc_accuracy": acc}
+        else:
+            loss, acc = self.loss(params, view, skill, goalless_on)
+            aux = {"disc_loss": loss, "disc_accuracy": acc}
         if self.with_density:  # q_ν: maximum likelihood on the same views (all of them)
             nll = -jnp.mean(self.log_density(params, view))
             aux["density_nll"] = nll
             loss = loss + nll
         return loss, aux
 
-    def update(self, state: DiscState, view, skill, goalless_on=None):
+    def update(self, state: DiscState, view, skill, goalless_on=None, lazy: bool = False):
+        """One SGD step of q_φ; returns ``(state, metrics)`` (``lazy``, internal: its metrics
+        :class:`gpim_jax.lazy.Lazy`, their reductions left to whoever realises them)."""
         (_, metrics), grads = jax.value_and_grad(self._objective, has_aux=True)(state.params, view, skill,
-                                                                                 goalless_on)
+                                                                                 goalless_on, lazy)
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         return DiscState(params=params, opt_state=opt_state), metrics

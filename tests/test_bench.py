@@ -196,6 +196,8 @@ def test_variant_configs_and_their_ratios_beside_the_default():
     assert gpim_config(s, 2, "state", 3200, "_metrics64").metrics_every == 64
     assert gpim_config(s, 2, "state", 20, "_metrics64").metrics_every == 4
     assert gpim_config(s, 2, "state", 0, "_metrics64").metrics_every == 64
+    lazy = gpim_config(s, 2, "state", 20, "_metrics64lazy")
+    assert (lazy.metrics_every, lazy.metrics_mode) == (4, "lazy")
     from gpim_jax.train_step import GPIM
 
     image = GPIM(gpim_config(s, 2, "image", 20), make_env("nav2d"))  # P2's row: nothing compiles

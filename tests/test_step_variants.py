@@ -63,6 +63,7 @@ def test_update_variant_parts_combine():
     assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
     assert opts == {"xla_gpu_enable_cublaslt": True, "xla_gpu_enable_triton_gemm": False}
     assert sv.variant_settings("metrics64+unroll2") == ({"metrics_every": 64, "update_unroll": 2}, None)
+    assert sv.variant_settings("metrics64+lazy") == ({"metrics_every": 64, "metrics_mode": "lazy"}, None)
 
 
 def test_update_loop_trips_follow_the_chunks_and_the_unroll():
