@@ -356,8 +356,8 @@ class GPIMConfig:
     # and after each chunk reads them once from a trial update on fresh replay batches that is not
     # applied (XLA keeps what the metrics need: in the parallel order, the forward passes); the
     # step's metrics are the mean of those readings. The same learning (the same draws and
-    # updates); fewer kernels per update on a GPU (not yet measured there), one more copy of the
-    # update to compile (this CPU: 27% more XLA time; benchmarks/RESULTS.md, session 45).
+    # updates). One H100, k = 64 (benchmarks/RESULTS.md, session 47): the update 19% shorter, but
+    # one more copy of it to compile: the cold compile 50.8 s against the default's 24-31 s.
     metrics_every: int = 1
     # how k > 1 reads them: "trial" (above), or "lazy": one copy of the update in the loop, its
     # metrics' reductions inside a lax.cond taken on every k-th update (the metrics of that applied
