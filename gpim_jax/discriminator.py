@@ -34,10 +34,7 @@ def _masked_mean(x, m):
 
 
 def _neg_masked_mean(x, m):
-    if m is None:
-        return -jnp.mean(x)
-    w = m.astype(jnp.float32)
-    return -(w * x).sum() / jnp.maximum(w.sum(), 1.0)
+    return -_masked_mean(x, m)
 
 
 @struct.dataclass
@@ -168,9 +165,14 @@ class Discriminator:
         logq = jnp.sum(w * self._floored(self.log_probs(params, view)), axis=-1)
         return self._goalless(logq, view, goalless_on) + jnp.log(float(self.num_skills))
 
-    def loss(self, params, view, skill, goalless_on=None, lazy=False):
+    def loss(self, params, view, skill, goalless_on=None):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
         ones; 0 where a batch has none)."""
+        logq, member, m = self._loss_terms(params, view, skill, goalless_on)
+        return _neg_masked_mean(logq, m), self._accuracy(member, skill, m)
+
+    def _loss_terms(self, params, view, skill, goalless_on=None):
+        """``(log q(ω|view) per view, the members' log q(·|view), the scoring mask or None)``."""
         # each member learns on its own: the loss is the mean of the members' own −log q_e
         member = self.member_log_probs(params, view)
         # log q_e(ω|view) read through a one-hot mask, not take_along_axis: the same values, but
@@ -178,24 +180,21 @@ class Discriminator:
         # a scatter (two more kernels per update on a GPU: benchmarks/s44/call6/hlo)
         hot = skill[None, ..., None] == jnp.arange(self.num_skills)
         logq = jnp.sum(jnp.where(hot, member, 0.0), axis=-1).mean(axis=0)
-        m = self.mask(view, goalless_on)
-        if lazy:  # internal: (loss, loss as a Lazy, accuracy as a Lazy), the reductions left to the reader
-            lq = jax.lax.stop_gradient(logq)
-            return (_neg_masked_mean(logq, m), Lazy(_neg_masked_mean, lq, m),
-                    Lazy(self._accuracy, jax.lax.stop_gradient(member), skill, m))
-        return _neg_masked_mean(logq, m), self._accuracy(member, skill, m)
+        return logq, member, self.mask(view, goalless_on)
 
     def _accuracy(self, member, skill, m):
         """How often the mixture's most likely skill is ω, over the scored views."""
         return _masked_mean((jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32), m)
 
     def _objective(self, params, view, skill, goalless_on=None, lazy=False):
-        if lazy:
-            loss, lazy_loss, acc = self.loss(params, view, skill, goalless_on, lazy=True)
-            aux = {"disc_loss": lazy_loss, "disc_accuracy": acc}
+        logq, member, m = self._loss_terms(params, view, skill, goalless_on)
+        loss = _neg_masked_mean(logq, m)
+        if lazy:  # the metrics as Lazy over their arrays, their reductions left to the reader
+            sg = jax.lax.stop_gradient
+            aux = {"disc_loss": Lazy(_neg_masked_mean, sg(logq), m),
+                   "disc_accuracy": Lazy(self._accuracy, sg(member), skill, m)}
         else:
-            loss, acc = self.loss(params, view, skill, goalless_on)
-            aux = {"disc_loss": loss, "disc_accuracy": acc}
+            aux = {"disc_loss": loss, "disc_accuracy": self._accuracy(member, skill, m)}
         if self.with_density:  # q_ν: maximum likelihood on the same views (all of them)
             nll = -jnp.mean(self.log_density(params, view))
             aux["density_nll"] = nll

@@ -270,14 +270,12 @@ class SAC:
         critic_for_actor = params["critic"] if cfg.parallel_update else enc_critic["critic"]
 
         def actor_loss(actor_params):
-            if lazy:
-                terms, logp = self.actor_terms(actor_params, critic_for_actor, feat, alpha, k_pi)
-                return jnp.mean(terms), (logp, Lazy(jnp.mean, terms))
-            return self.actor_objective(actor_params, critic_for_actor, feat, alpha, k_pi)
+            terms, logp = self.actor_terms(actor_params, critic_for_actor, feat, alpha, k_pi)
+            return jnp.mean(terms), (logp, terms)
 
-        (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
-        if lazy:
-            logp, a_loss = logp
+        (a_loss, (logp, a_terms)), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
+        if lazy:  # (its mean as a Lazy: the reduction left to the reader)
+            a_loss = Lazy(jnp.mean, a_terms)
         a_updates, actor_opt_state = self.optimizer.update(a_grads, state.actor_opt_state, params["actor"])
         actor_params = optax.apply_updates(params["actor"], a_updates)
 

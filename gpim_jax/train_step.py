@@ -753,13 +753,17 @@ class GPIM:
         reward_disc = disc_before if cfg.parallel_disc else disc  # the q_φ that rewards π_θ
         tb = buffer_take(theta_buffer, d["tb"])
         share_m = {}
+
+        def share(used):  # the batch's share of relabelled rows
+            return Lazy(lambda u: u.sum() / cfg.sac.batch_size, used)
+
         if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own episode's goal
             mu_b = buffer_take(mu_buffer, d["share"])
             tb, used = self.mu_as_theta(tb, mu_b)
-            share_m = {"theta/mu_share_used": Lazy(lambda u: u.sum() / cfg.sac.batch_size, used)}
+            share_m = {"theta/mu_share_used": share(used)}
         if cfg.theta_hindsight:  # the last rows: π_θ's own items, relabelled with its own rollout's goals
             tb, used = self.hindsight(reward_disc.params, tb)
-            share_m["theta/hindsight_used"] = Lazy(lambda u: u.sum() / cfg.sac.batch_size, used)
+            share_m["theta/hindsight_used"] = share(used)
         theta_tr = self.theta_batch(reward_disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
         # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
         if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
