@@ -219,7 +219,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wfirst|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wfirst|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*|lazy"
 
 
 def compile_options(flags) -> dict:
@@ -337,7 +337,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
-                    "fold, wfirst, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>")
+                    "fold, wfirst, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>, lazy")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

@@ -816,26 +816,27 @@ class GPIM:
         elif cfg.metrics_every > 1:  # "lazy": chunks of k updates, one copy of the update
             k = cfg.metrics_every
             chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
+            lazy_tree = []  # the lazy metrics' tree (their functions), found when the loop body is traced
 
-            def pack(m):  # the metrics' reductions: they run in the lax.cond's branch only
+            def pack(m):  # the metrics' reductions: they run once per chunk, after its loop
                 leaves, tree = jax.tree_util.tree_flatten(realise(m))
                 layout[:] = [tree, [jnp.result_type(x) for x in leaves]]
                 chex.assert_rank(leaves, 0)
                 return jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves])
 
-            def step_cond(c, xs):  # one update; its metrics packed only on the chunk's last update
-                (c, last), (j, d) = c, xs
-                c, m = self.learn_step(c, None, mu_buffer, theta_buffer, env_steps, draws=d, lazy=True)
-                last = jax.lax.cond(j == k - 1, lambda m, _: pack(m), lambda _, last: last, m, last)
-                return (c, last), None
+            def step_keep(c_leaves, d):  # one update; its lazy metrics' arrays ride in the carry, unreduced
+                c, m = self.learn_step(c_leaves[0], None, mu_buffer, theta_buffer, env_steps, draws=d, lazy=True)
+                leaves, tree = jax.tree_util.tree_flatten(m)
+                lazy_tree[:] = [tree]
+                return (c, leaves), None
 
             def chunk(c, d_k):
-                width = jax.eval_shape(lambda: pack(self.learn_step(
-                    c, None, mu_buffer, theta_buffer, env_steps,
-                    draws=jax.tree_util.tree_map(lambda x: x[0], d_k), lazy=True)[1])).shape
-                (c, last), _ = jax.lax.scan(step_cond, (c, jnp.zeros(width, jnp.float32)), (jnp.arange(k), d_k),
-                                            unroll=cfg.update_unroll)
-                return c, last
+                first = jax.tree_util.tree_map(lambda x: x[0], d_k)
+                shapes = jax.eval_shape(lambda: jax.tree_util.tree_leaves(self.learn_step(
+                    c, None, mu_buffer, theta_buffer, env_steps, draws=first, lazy=True)[1]))
+                zeros = [jnp.zeros(x.shape, x.dtype) for x in shapes]
+                (c, leaves), _ = jax.lax.scan(step_keep, (c, zeros), d_k, unroll=cfg.update_unroll)
+                return c, pack(jax.tree_util.tree_unflatten(lazy_tree[0], leaves))  # the chunk's last update's
 
             carry, packed = jax.lax.scan(chunk, carry, chunked)
         else:
