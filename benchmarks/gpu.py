@@ -352,7 +352,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_wfirst": {"sac": {"wide_first": True}},  # its first layer as one Dense over both heads (session 44)
     "_stackfirst": {"sac": {"wide_first": False}},  # the stacked first layer (the default before session 44)
     "_metrics64": {"metrics_every": 64},  # the update loop's metrics read once per 64 updates (session 45)
-    "_metrics64lazy": {"metrics_every": 64, "metrics_mode": "lazy"},  # the same, one copy of the update (session 47)
+    "_metrics1": {"metrics_every": 1},  # every update's own metrics (the GPU presets' default before session 48)
 }
 
 
@@ -370,9 +370,10 @@ def gpim_config(s: Settings, n: int, goal_render: str, updates_per_step: int, va
 
     config = preset(s.gpim_env, accelerator=on_accelerator())
     variant_overrides = dict(VARIANTS[variant])
-    if "metrics_every" in variant_overrides:  # k must divide the updates: the CPU's small version
-        # runs a few updates per step, so it reads the metrics every gcd(k, updates) updates
-        variant_overrides["metrics_every"] = math.gcd(variant_overrides["metrics_every"], updates_per_step)
+    # k must divide the updates: the CPU's small version and the low-UTD rows run fewer updates
+    # per step, so they read the metrics every gcd(k, updates) updates
+    k = variant_overrides.get("metrics_every", config.metrics_every)
+    variant_overrides["metrics_every"] = math.gcd(k, updates_per_step) if updates_per_step else k
     # Algorithm 1's step as every benchmark row since session 5 measured it: the halfcheetah GPU
     # preset's π_θ hindsight relabelling and q_φ time input (session 37) are switched off here,
     # so the rows stay comparable across sessions (the ``_hindsight`` suffix switches them on)

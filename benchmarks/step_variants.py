@@ -20,11 +20,10 @@ session 23's review it was the env's default render, for halfcheetah 50×50×3 i
 ``twin`` (``sac.stacked_critic = False``: the twin critic as two networks, the layout before session 40),
 ``parallel`` (``sac.parallel_update`` and ``parallel_disc``: the update's steps independent of
 each other), ``seq`` (neither: the sequential order), ``psac`` (``sac.parallel_update`` only),
-``cmdopts`` (the command-buffer flags of ``gpim_jax.xla_flags`` given to this compile as its
+``cmdopts`` (the GPU flags of ``gpim_jax.xla_flags`` given to this compile as its
 options instead of through ``XLA_FLAGS``), ``lt`` / ``notriton`` (the compile options
 ``xla_gpu_enable_cublaslt`` on / ``xla_gpu_enable_triton_gemm`` off), ``fold`` (``sac.fold_bias``
 and ``disc.fold_bias``), ``wfirst`` (``sac.wide_first``), ``metrics<k>`` (``metrics_every = k``;
-with ``+lazy``, ``metrics_mode = "lazy"``;
 ``wide``, ``fcarry`` and ``frows``, options measured slower in sessions 43–44, are removed: run
 them at commit 8ff7346); parts join with ``+``
 (``parallel+unroll2``). A row that fails records its error and the others still run. Each
@@ -219,7 +218,7 @@ def measure_rollout(name: str, n: int, repeats: int, small: bool = False, goal_r
             "finite": bool(np.isfinite(np.asarray(out[1].next_obs)).all())}
 
 
-VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wfirst|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*|lazy"
+VARIANT_PART = r"default|autotune0|cmdopts|lt|notriton|fold|wfirst|flat|twin|parallel|seq|psac|unroll[1-9][0-9]*|updates[0-9]+|metrics[1-9][0-9]*"
 
 
 def compile_options(flags) -> dict:
@@ -237,11 +236,9 @@ def variant_settings(variant: str) -> tuple[dict, dict | None]:
             overrides["updates_per_step"] = int(part[len("updates"):])
         elif part.startswith("metrics"):  # metrics_every: the loop's metrics read once per k updates
             overrides["metrics_every"] = int(part[len("metrics"):])
-        elif part == "lazy":  # with metrics<k>: metrics_mode "lazy" (one copy of the update)
-            overrides["metrics_mode"] = "lazy"
         elif part == "autotune0":
             options = {**(options or {}), "xla_gpu_autotune_level": 0}
-        elif part == "cmdopts":  # the command-buffer flags as this compile's options, not XLA_FLAGS
+        elif part == "cmdopts":  # the GPU flags as this compile's options, not XLA_FLAGS
             options = {**(options or {}), **compile_options(GPU_FLAGS)}
         elif part == "lt":  # cuBLASLt for the GEMMs XLA gives to cuBLAS (bias / ReLU epilogues)
             options = {**(options or {}), "xla_gpu_enable_cublaslt": True}
@@ -337,7 +334,7 @@ def main(argv=None):
     for v in a.update_variants.split(","):
         if not all(re.fullmatch(VARIANT_PART, part) for part in v.split("+")):
             p.error(f"unknown update variant {v!r}; known (joined by +): default, autotune0, cmdopts, lt, notriton, "
-                    "fold, wfirst, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>, lazy")
+                    "fold, wfirst, flat, twin, parallel, seq, psac, unroll<k>, updates<n>, metrics<k>")
     rows = []
     meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
             "jax": jax.__version__, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}

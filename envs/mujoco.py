@@ -257,6 +257,10 @@ _MUJOCO_GPU_PRESET = {
     "buffer_size": 1_000_000,
     "total_env_steps": 5_120_000,  # 50 train steps of 1024 envs × 50 steps × 2 policies
     "steps_per_call": 5,
+    # the update loop's metrics read once per 64 updates (from a trial update; the same learning):
+    # one H200, N = 2048, with --xla_gpu_autotune_max_solutions=4 (session 48): 25,400 env steps/s
+    # against the default's 20,954, compile 26.8 s cold (benchmarks/RESULTS.md)
+    "metrics_every": 64,
     "eval_every": 10,
     "checkpoint_every": 25,
     "num_eval_goals": 50,

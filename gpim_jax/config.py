@@ -356,14 +356,10 @@ class GPIMConfig:
     # and after each chunk reads them once from a trial update on fresh replay batches that is not
     # applied (XLA keeps what the metrics need: in the parallel order, the forward passes); the
     # step's metrics are the mean of those readings. The same learning (the same draws and
-    # updates). One H100, k = 64 (benchmarks/RESULTS.md, session 47): the update 19% shorter, but
-    # one more copy of it to compile: the cold compile 50.8 s against the default's 24-31 s.
+    # updates). One GPU, k = 64 (benchmarks/RESULTS.md, sessions 47-48): the update 19% shorter, one
+    # more copy of it to compile (cold compile 40-51 s against 24-31 s; 26.8 s with the CLI's
+    # --xla_gpu_autotune_max_solutions=4). The halfcheetah and swimmer GPU presets set k = 64.
     metrics_every: int = 1
-    # how k > 1 reads them: "trial" (above), or "lazy": one copy of the update in the loop, its
-    # metrics' reductions inside a lax.cond taken on every k-th update (the metrics of that applied
-    # update; the same learning). This CPU: 281 ops per update against trial's 271 and the default's
-    # 309, XLA compile about the default's (benchmarks/s47/metrics_lazy/README.md); not yet on a GPU.
-    metrics_mode: Literal["trial", "lazy"] = "trial"
     buffer_size: int = 100_000  # transitions per policy
     total_env_steps: int = 512_000  # both policies' steps together
     steps_per_call: int = 5  # train_steps scanned inside one jitted call (between host logs)
@@ -423,11 +419,10 @@ class GPIMConfig:
         _check(self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}")
         _check(self.updates_per_step >= 0, f"updates_per_step must be >= 0, got {self.updates_per_step}")
         _check(self.update_unroll >= 1, f"update_unroll must be >= 1, got {self.update_unroll}")
-        _check(self.metrics_mode in ("trial", "lazy"),
-               f"metrics_mode must be trial or lazy, got {self.metrics_mode!r}")
         _check(self.metrics_every >= 1, f"metrics_every must be >= 1, got {self.metrics_every}")
         _check(self.metrics_every == 1 or self.updates_per_step % self.metrics_every == 0,
-               f"metrics_every ({self.metrics_every}) must divide updates_per_step ({self.updates_per_step})")
+               f"metrics_every ({self.metrics_every}) must divide updates_per_step ({self.updates_per_step}); "
+               f"set metrics_every to a divisor of it (1: every update's own metrics)")
         _check(self.buffer_size >= 1, f"buffer_size must be >= 1, got {self.buffer_size}")
         _check(self.total_env_steps > 0, f"total_env_steps must be > 0, got {self.total_env_steps}")
         _check(self.steps_per_call >= 1, f"steps_per_call must be >= 1, got {self.steps_per_call}")

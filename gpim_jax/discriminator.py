@@ -20,21 +20,8 @@ import optax
 from flax import struct
 
 from gpim_jax.config import DiscConfig
-from gpim_jax.lazy import Lazy
 from gpim_jax.networks import Discriminator as DiscriminatorNet
 from gpim_jax.networks import GaussianMixtureDensity
-
-
-def _masked_mean(x, m):
-    """The mean of ``x`` over the views ``m`` scores (all when None; 0 where it scores none)."""
-    if m is None:
-        return jnp.mean(x)
-    w = m.astype(jnp.float32)
-    return (w * x).sum() / jnp.maximum(w.sum(), 1.0)
-
-
-def _neg_masked_mean(x, m):
-    return -_masked_mean(x, m)
 
 
 @struct.dataclass
@@ -168,11 +155,6 @@ class Discriminator:
     def loss(self, params, view, skill, goalless_on=None):
         """−log q_φ(ω|view) and accuracy, averaged over the scored views (all, or the masked-in
         ones; 0 where a batch has none)."""
-        logq, member, m = self._loss_terms(params, view, skill, goalless_on)
-        return _neg_masked_mean(logq, m), self._accuracy(member, skill, m)
-
-    def _loss_terms(self, params, view, skill, goalless_on=None):
-        """``(log q(ω|view) per view, the members' log q(·|view), the scoring mask or None)``."""
         # each member learns on its own: the loss is the mean of the members' own −log q_e
         member = self.member_log_probs(params, view)
         # log q_e(ω|view) read through a one-hot mask, not take_along_axis: the same values, but
@@ -180,32 +162,26 @@ class Discriminator:
         # a scatter (two more kernels per update on a GPU: benchmarks/s44/call6/hlo)
         hot = skill[None, ..., None] == jnp.arange(self.num_skills)
         logq = jnp.sum(jnp.where(hot, member, 0.0), axis=-1).mean(axis=0)
-        return logq, member, self.mask(view, goalless_on)
+        hit = (jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32)
+        m = self.mask(view, goalless_on)
+        if m is None:
+            return -jnp.mean(logq), jnp.mean(hit)
+        w = m.astype(jnp.float32)
+        n = jnp.maximum(w.sum(), 1.0)
+        return -(w * logq).sum() / n, (w * hit).sum() / n
 
-    def _accuracy(self, member, skill, m):
-        """How often the mixture's most likely skill is ω, over the scored views."""
-        return _masked_mean((jnp.argmax(self._mixture(member), axis=-1) == skill).astype(jnp.float32), m)
-
-    def _objective(self, params, view, skill, goalless_on=None, lazy=False):
-        logq, member, m = self._loss_terms(params, view, skill, goalless_on)
-        loss = _neg_masked_mean(logq, m)
-        if lazy:  # the metrics as Lazy over their arrays, their reductions left to the reader
-            sg = jax.lax.stop_gradient
-            aux = {"disc_loss": Lazy(_neg_masked_mean, sg(logq), m),
-                   "disc_accuracy": Lazy(self._accuracy, sg(member), skill, m)}
-        else:
-            aux = {"disc_loss": loss, "disc_accuracy": self._accuracy(member, skill, m)}
+    def _objective(self, params, view, skill, goalless_on=None):
+        loss, acc = self.loss(params, view, skill, goalless_on)
+        aux = {"disc_loss": loss, "disc_accuracy": acc}
         if self.with_density:  # q_ν: maximum likelihood on the same views (all of them)
             nll = -jnp.mean(self.log_density(params, view))
             aux["density_nll"] = nll
             loss = loss + nll
         return loss, aux
 
-    def update(self, state: DiscState, view, skill, goalless_on=None, lazy: bool = False):
-        """One SGD step of q_φ; returns ``(state, metrics)`` (``lazy``, internal: its metrics
-        :class:`gpim_jax.lazy.Lazy`, their reductions left to whoever realises them)."""
+    def update(self, state: DiscState, view, skill, goalless_on=None):
         (_, metrics), grads = jax.value_and_grad(self._objective, has_aux=True)(state.params, view, skill,
-                                                                                 goalless_on, lazy)
+                                                                                 goalless_on)
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         return DiscState(params=params, opt_state=opt_state), metrics

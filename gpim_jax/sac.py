@@ -23,7 +23,6 @@ import optax
 from flax import struct
 
 from gpim_jax.config import SACConfig
-from gpim_jax.lazy import Lazy
 from gpim_jax.networks import (
     AttentionSpec,
     CategoricalActor,
@@ -205,21 +204,14 @@ class SAC:
 
     def actor_objective(self, actor_params, critic_params, features, alpha, key):
         """``(loss, log π per sample)`` with loss = E[α log π(a|s) − min_i Q_i(s, a)]."""
-        terms, logp = self.actor_terms(actor_params, critic_params, features, alpha, key)
-        return jnp.mean(terms), logp
-
-    def actor_terms(self, actor_params, critic_params, features, alpha, key):
-        """``(per-sample loss, log π per sample)``: :meth:`actor_objective` before its mean."""
         mean, log_std = self.actor.apply(actor_params, features)
         action, logp = tanh_gaussian(mean, log_std).sample_and_log_prob(seed=key)
         q = self.critic.apply(critic_params, features, action).min(axis=0)
-        return alpha * logp - q, logp
+        return jnp.mean(alpha * logp - q), logp
 
     # -- learning -------------------------------------------------------------------------
-    def update(self, state: SACState, batch: Transition, key: jax.Array, lazy: bool = False):
-        """One SAC gradient step on ``batch``; returns ``(state, metrics)``. ``lazy`` (internal):
-        the metrics are :class:`gpim_jax.lazy.Lazy` over the update's arrays, their reductions
-        left to whoever realises them (``GPIM.learn``'s ``metrics_mode="lazy"``).
+    def update(self, state: SACState, batch: Transition, key: jax.Array):
+        """One SAC gradient step on ``batch``; returns ``(state, metrics)``.
 
         When the goal encoder has its own loss (the β-VAE's Dis_loss), it is added to the
         critic loss, so that E learns from both, as in the paper's Eq. 8.
@@ -248,12 +240,7 @@ class SAC:
                 target = jnp.clip(target, -cfg.target_bound, cfg.target_bound)
             q = self.q_values(enc_critic["critic"], feat, batch.action)
             loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)[None]) ** 2, axis=0))
-            if lazy:  # the arrays, not their reductions (aux carries no gradient)
-                tgt = jax.lax.stop_gradient(target)
-                aux = {"q": Lazy(jnp.mean, q),
-                       "q_loss": Lazy(lambda q, t: 0.5 * jnp.mean(jnp.sum((q - t[None]) ** 2, axis=0)), q, tgt)}
-            else:
-                aux = {"q": q.mean(), "q_loss": loss}
+            aux = {"q": q.mean(), "q_loss": loss}
             if has_enc_loss:  # Dis_loss of the goal encoder, on the same goals
                 enc_loss, enc_m = self.encoder.apply(
                     enc_critic["encoder"], batch.obs.goal, k_enc, method="loss"
@@ -270,12 +257,9 @@ class SAC:
         critic_for_actor = params["critic"] if cfg.parallel_update else enc_critic["critic"]
 
         def actor_loss(actor_params):
-            terms, logp = self.actor_terms(actor_params, critic_for_actor, feat, alpha, k_pi)
-            return jnp.mean(terms), (logp, terms)
+            return self.actor_objective(actor_params, critic_for_actor, feat, alpha, k_pi)
 
-        (a_loss, (logp, a_terms)), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
-        if lazy:  # (its mean as a Lazy: the reduction left to the reader)
-            a_loss = Lazy(jnp.mean, a_terms)
+        (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
         a_updates, actor_opt_state = self.optimizer.update(a_grads, state.actor_opt_state, params["actor"])
         actor_params = optax.apply_updates(params["actor"], a_updates)
 
@@ -299,8 +283,8 @@ class SAC:
         metrics = {
             "critic_loss": c_aux.pop("q_loss"),
             "actor_loss": a_loss,
-            "entropy": Lazy(lambda l: -l.mean(), logp) if lazy else -logp.mean(),
-            "alpha": Lazy(jnp.exp, log_alpha) if lazy else jnp.exp(log_alpha),
+            "entropy": -logp.mean(),
+            "alpha": jnp.exp(log_alpha),
             **c_aux,
         }
         return new_state, metrics
@@ -339,14 +323,11 @@ class DiscreteSAC(SAC):
         return jnp.sum(p * (q - alpha * logp), axis=-1)
 
     def actor_objective(self, actor_params, critic_params, features, alpha, key):
-        terms, plogp = self.actor_terms(actor_params, critic_params, features, alpha, key)
-        return jnp.mean(terms), plogp
-
-    def actor_terms(self, actor_params, critic_params, features, alpha, key):
         logits = self.actor.apply(actor_params, features)
         p, logp = jax.nn.softmax(logits), jax.nn.log_softmax(logits)
         q = jax.lax.stop_gradient(self.critic.apply(critic_params, features).min(axis=0))
-        return jnp.sum(p * (alpha * logp - q), axis=-1), jnp.sum(p * logp, axis=-1)  # E_π[log π] = −entropy
+        loss = jnp.mean(jnp.sum(p * (alpha * logp - q), axis=-1))
+        return loss, jnp.sum(p * logp, axis=-1)  # E_π[log π] = −entropy, per sample
 
     def act_from_features(self, params, features, key, deterministic: bool = False) -> jax.Array:
         logits = self.actor.apply(params["actor"], features)

@@ -29,7 +29,6 @@ replicated.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from typing import Any
 
 import chex
@@ -43,7 +42,6 @@ from gpim_jax import parallel
 from gpim_jax.buffer import ReplayBuffer, buffer_add, buffer_indices, buffer_init, buffer_take
 from gpim_jax.config import ConfigError, GPIMConfig
 from gpim_jax.discriminator import Discriminator, DiscState
-from gpim_jax.lazy import Lazy, realise, unstack_lazy
 from gpim_jax.networks import IdentityEncoder, MLPEncoder, PadEncoder, SpatialSoftmaxEncoder, VAEGoalEncoder
 from gpim_jax.rollout import Trajectory, flatten_time, reset_batch, rollout
 from gpim_jax.sac import SAC, DiscreteSAC, Obs, SACState, Transition
@@ -671,13 +669,13 @@ class GPIM:
         nxt = goal if tr.next_obs.goal is None else sac.encode_goal({}, tr.next_obs.goal)
         return tr.replace(obs=Obs(tr.obs.state, goal), next_obs=Obs(tr.next_obs.state, nxt))
 
-    def pair_update(self, pair: SACState, mu_tr: Transition, theta_tr: Transition, keys, lazy=False):
+    def pair_update(self, pair: SACState, mu_tr: Transition, theta_tr: Transition, keys):
         """π_μ's and π_θ's SAC updates at once (``fuse``): one ``vmap`` of the same update over
         the stacked states ``pair`` and the stacked batches, whose goals arrive already encoded
         (parameter-free encoders). Returns ``(pair, (mu metrics, θ metrics))``."""
         batch = stack(self.encoded(self.mu_sac, mu_tr), self.encoded(self.theta_sac, theta_tr))
-        pair, m = jax.vmap(functools.partial(self.pair_sac.update, lazy=lazy))(pair, batch, keys)
-        return pair, (unstack_lazy(m) if lazy else unstack(m))  # (lazy: each Lazy keeps the stacked arrays)
+        pair, m = jax.vmap(self.pair_sac.update)(pair, batch, keys)
+        return pair, unstack(m)
 
     # -- Algorithm 1 ----------------------------------------------------------------------
     def collect(self, state: GPIMState, skill: jax.Array, k_mu, k_theta, k_hold, speed=None):
@@ -732,14 +730,13 @@ class GPIM:
             d["share"] = buffer_indices(mu_buffer, jax.random.fold_in(k_tb, 1), cfg.mu_share_items)
         return d
 
-    def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps, draws=None, lazy=False):
+    def learn_step(self, carry, key, mu_buffer, theta_buffer, env_steps, draws=None):
         """One update of the three learners on fresh replay batches: q_φ's SGD step on π_μ's
         data, then π_μ's and π_θ's SAC updates: π_μ's rewards from q_φ before q_φ's step, π_θ's
         too with ``parallel_disc`` (the default; without it, from q_φ after its step).
         ``carry`` is ``(mu, theta, disc)``; with ``fuse``, ``mu`` holds both SAC states stacked
         and ``theta`` is unused. ``draws`` (``self.draws(key, …)``, the default) replaces ``key``.
-        Returns ``(carry, metrics)`` (``lazy``, internal: metrics as :class:`gpim_jax.lazy.Lazy`
-        where their reductions can wait for :func:`gpim_jax.lazy.realise`)."""
+        Returns ``(carry, metrics)``."""
         cfg = self.config
         mu, theta, disc = carry
         d = self.draws(key, mu_buffer, theta_buffer) if draws is None else draws
@@ -749,38 +746,33 @@ class GPIM:
         mu_tr = self.mu_batch(disc.params, mb, on)  # r = log q_φ(ω|s') − log p(ω), q_φ before its step
         # q_φ: one SGD step on π_μ's data only
         disc_before = disc
-        disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on, lazy=lazy)
+        disc, d_m = self.disc.update(disc, self.disc_view(mb["next_view"], mb.get("t")), mb["skill"], on)
         reward_disc = disc_before if cfg.parallel_disc else disc  # the q_φ that rewards π_θ
         tb = buffer_take(theta_buffer, d["tb"])
         share_m = {}
-
-        def share(used):  # the batch's share of relabelled rows
-            return Lazy(lambda u: u.sum() / cfg.sac.batch_size, used)
-
         if cfg.theta_mu_share:  # some rows: π_μ's items, relabelled with their own episode's goal
             mu_b = buffer_take(mu_buffer, d["share"])
             tb, used = self.mu_as_theta(tb, mu_b)
-            share_m = {"theta/mu_share_used": share(used)}
+            share_m = {"theta/mu_share_used": used.sum() / cfg.sac.batch_size}
         if cfg.theta_hindsight:  # the last rows: π_θ's own items, relabelled with its own rollout's goals
             tb, used = self.hindsight(reward_disc.params, tb)
-            share_m["theta/hindsight_used"] = share(used)
+            share_m["theta/hindsight_used"] = used.sum() / cfg.sac.batch_size
         theta_tr = self.theta_batch(reward_disc.params, tb, self.goalless_on(env_steps, tb["skill"]))
         # (π_θ's r̃ = log q_φ(ω|s̃') − log p(ω))
         if self.fuse:  # π_μ's and π_θ's SAC updates as one vmapped update
-            mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]), lazy=lazy)
+            mu, (mu_m, th_m) = self.pair_update(mu, mu_tr, theta_tr, jnp.stack([k_mu_upd, k_th_upd]))
         else:
-            mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd, lazy=lazy)
-            theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd, lazy=lazy)
+            mu, mu_m = self.mu_sac.update(mu, mu_tr, k_mu_upd)
+            theta, th_m = self.theta_sac.update(theta, theta_tr, k_th_upd)
         m = {**{f"mu/{k}": v for k, v in mu_m.items()}, **d_m,
-             **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": Lazy(jnp.mean, theta_tr.reward), **share_m}
-        return (mu, theta, disc), (m if lazy else realise(m))
+             **{f"theta/{k}": v for k, v in th_m.items()}, "theta/reward": theta_tr.reward.mean(), **share_m}
+        return (mu, theta, disc), m
 
     def learn(self, mu: SACState, theta: SACState, disc, mu_buffer, theta_buffer, env_steps, key):
         """``updates_per_step`` learn steps in one ``lax.scan`` (unrolled ``update_unroll``
         times). A pure function of the learners and the two replay buffers, usable on its own.
         Returns ``(mu, theta, disc, metrics)``, each metric stacked over the updates (with
-        ``metrics_every`` k > 1: over its updates_per_step / k readings: of a trial update after
-        every k updates, or with ``metrics_mode="lazy"`` of every k-th update itself)."""
+        ``metrics_every`` k > 1: over its updates_per_step / k readings)."""
         cfg = self.config
         layout = []  # the metrics' tree and dtypes, found when the loop body is traced
 
@@ -797,7 +789,7 @@ class GPIM:
         # by update, as learn_step draws from that update's key)
         draws = jax.vmap(lambda k: self.draws(k, mu_buffer, theta_buffer))(jax.random.split(key, cfg.updates_per_step))
         carry = (stack(mu, theta), None, disc) if self.fuse else (mu, theta, disc)
-        if cfg.metrics_every > 1 and cfg.metrics_mode == "trial":  # chunks of k quiet updates, each followed by one metrics reading
+        if cfg.metrics_every > 1:  # chunks of k quiet updates, each followed by one metrics reading
             k = cfg.metrics_every
             chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
             n_chunks = cfg.updates_per_step // k
@@ -813,32 +805,6 @@ class GPIM:
                 return c, step(c, d_read)[1]  # the trial update's metrics; its learners are dropped
 
             carry, packed = jax.lax.scan(chunk, carry, (chunked, reads))
-        elif cfg.metrics_every > 1:  # "lazy": chunks of k updates, one copy of the update
-            k = cfg.metrics_every
-            chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
-            lazy_tree = []  # the lazy metrics' tree (their functions), found when the loop body is traced
-
-            def pack(m):  # the metrics' reductions: they run once per chunk, after its loop
-                leaves, tree = jax.tree_util.tree_flatten(realise(m))
-                layout[:] = [tree, [jnp.result_type(x) for x in leaves]]
-                chex.assert_rank(leaves, 0)
-                return jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves])
-
-            def step_keep(c_leaves, d):  # one update; its lazy metrics' arrays ride in the carry, unreduced
-                c, m = self.learn_step(c_leaves[0], None, mu_buffer, theta_buffer, env_steps, draws=d, lazy=True)
-                leaves, tree = jax.tree_util.tree_flatten(m)
-                lazy_tree[:] = [tree]
-                return (c, leaves), None
-
-            def chunk(c, d_k):
-                first = jax.tree_util.tree_map(lambda x: x[0], d_k)
-                shapes = jax.eval_shape(lambda: jax.tree_util.tree_leaves(self.learn_step(
-                    c, None, mu_buffer, theta_buffer, env_steps, draws=first, lazy=True)[1]))
-                zeros = [jnp.zeros(x.shape, x.dtype) for x in shapes]
-                (c, leaves), _ = jax.lax.scan(step_keep, (c, zeros), d_k, unroll=cfg.update_unroll)
-                return c, pack(jax.tree_util.tree_unflatten(lazy_tree[0], leaves))  # the chunk's last update's
-
-            carry, packed = jax.lax.scan(chunk, carry, chunked)
         else:
             carry, packed = jax.lax.scan(step, carry, draws, unroll=cfg.update_unroll)
         if self.fuse:

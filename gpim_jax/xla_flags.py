@@ -1,5 +1,5 @@
 """XLA settings the CLI uses on a GPU: CUDA graphs built as a DAG of their kernels (independent
-kernels run at once) and the update loop itself inside the graph.
+kernels run at once) and the update loop itself inside the graph; a shorter GEMM autotuning.
 
 GPIM's update loop is a chain of ~120 small kernels per update (two SAC updates, vmapped, and
 q_φ's step: batch 512, hidden 256) that each run a few µs, so on a GPU the loop is bound by kernel
@@ -8,9 +8,14 @@ per-leaf updates, q_φ's step beside the SAC step, the two buffers' samples) ove
 one H200 (session 40, ``bash benchmarks/s40/cmdbuf.sh``: N = 1024 state-goal train call, UTD 0.5):
 steady call 7.587 s with no flags, 5.667 s with these (−25%), compile unchanged (24.6 s).
 
+``--xla_gpu_autotune_max_solutions=4``: XLA's autotuner times at most 4 candidate kernels per
+GEMM fusion instead of all of them. Measured on one H200 (session 48, ``bash
+benchmarks/s48/autotune.sh``, N = 2048, ``metrics_every`` 64, each row's compile cold in its own
+process): compile 26.8 s with it against 40.5 s without, steady call 8.063 s against 8.084 s.
+
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
-the user's ``XLA_FLAGS`` already sets either flag, or with ``GPIM_XLA_DEFAULTS=0``. The library
+the user's ``XLA_FLAGS`` already sets a flag (for that flag), or with ``GPIM_XLA_DEFAULTS=0``. The library
 functions never call it: only the command line (``python -m gpim_jax``) and the benchmarks that
 ask for it do.
 """
@@ -24,6 +29,7 @@ from typing import MutableMapping, Optional
 GPU_FLAGS = (
     "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT",
     "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
+    "--xla_gpu_autotune_max_solutions=4",  # the autotuner tries 4 kernels per GEMM (session 48)
 )
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 
@@ -40,14 +46,13 @@ def has_cuda_plugin() -> bool:
 
 
 def with_gpu_defaults(xla_flags: str, has_cuda: bool) -> str:
-    """``xla_flags`` with :data:`GPU_FLAGS` appended: only with CUDA, and only if the user's flags
-    set neither of them (their setting wins)."""
+    """``xla_flags`` with each flag of :data:`GPU_FLAGS` that they do not set appended: only with
+    CUDA (the user's setting of a flag wins)."""
     if not has_cuda:
         return xla_flags
-    names = {f.split("=", 1)[0] for f in GPU_FLAGS}
-    if names & {f.split("=", 1)[0] for f in xla_flags.split()}:
-        return xla_flags
-    return " ".join(([xla_flags.strip()] if xla_flags.strip() else []) + list(GPU_FLAGS))
+    own = {f.split("=", 1)[0] for f in xla_flags.split()}
+    added = [f for f in GPU_FLAGS if f.split("=", 1)[0] not in own]
+    return " ".join(([xla_flags.strip()] if xla_flags.strip() else []) + added)
 
 
 def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None) -> str:

@@ -196,8 +196,7 @@ def test_variant_configs_and_their_ratios_beside_the_default():
     assert gpim_config(s, 2, "state", 3200, "_metrics64").metrics_every == 64
     assert gpim_config(s, 2, "state", 20, "_metrics64").metrics_every == 4
     assert gpim_config(s, 2, "state", 0, "_metrics64").metrics_every == 64
-    lazy = gpim_config(s, 2, "state", 20, "_metrics64lazy")
-    assert (lazy.metrics_every, lazy.metrics_mode) == (4, "lazy")
+    assert gpim_config(s, 2, "state", 20, "_metrics1").metrics_every == 1
     from gpim_jax.train_step import GPIM
 
     image = GPIM(gpim_config(s, 2, "image", 20), make_env("nav2d"))  # P2's row: nothing compiles
@@ -216,6 +215,22 @@ def test_variant_configs_and_their_ratios_beside_the_default():
     assert rat["P3"] == 0.25 and rat["P3_pass"] is False and rat["P3_n"] == 2
     assert rat["P4"] == 3.0 and rat["P4_pass"] is True and "gpim_image_plain/2" not in rat["P4_rows"]
     assert rat["P4_cold_rows"] == {"gpim_state/2": 1.6}  # only the row that ran first in its process
+
+
+def test_the_gpu_preset_reads_metrics_every_64_updates(monkeypatch):
+    """On a GPU the halfcheetah / swimmer presets read the update loop's metrics once per 64
+    updates (session 48); the benchmark's rows keep that where 64 divides their updates, else
+    gcd(64, updates), and ``_metrics1`` measures every update's own."""
+    import gpim_jax.config as config_mod
+
+    for env in ("halfcheetah", "swimmer"):
+        assert config_mod.preset(env, accelerator=True).metrics_every == 64
+        assert config_mod.preset(env, accelerator=False).metrics_every == 1
+    monkeypatch.setattr(config_mod, "on_accelerator", lambda: True)
+    hc = Settings(**{**TINY, "gpim_env": "halfcheetah"})
+    assert gpim_config(hc, 2048, "state", 51200).metrics_every == 64
+    assert gpim_config(hc, 2, "state", 100).metrics_every == 4
+    assert gpim_config(hc, 2048, "state", 51200, "_metrics1").metrics_every == 1
 
 
 def test_a_failing_part_is_recorded_and_the_rest_runs(tmp_path):

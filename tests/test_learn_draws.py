@@ -4,11 +4,9 @@ so the loop computes what a scan of ``learn_step`` calls computes (bit for bit o
 
 import jax
 import numpy as np
-import pytest
 
 from envs import make_env
 from gpim_jax.buffer import buffer_indices, buffer_sample, buffer_take
-from gpim_jax.config import ConfigError
 from gpim_jax.train_step import GPIM, init_state, make_train_step, stack, unstack
 from tests.conftest import tiny_config
 
@@ -70,33 +68,6 @@ def test_learn_is_a_loop_of_learn_steps_with_their_own_keys():
     np.testing.assert_array_equal(m["theta/reward"], mk["theta/reward"])
 
 
-def _learn_both(cfg1, cfgk, tol):
-    """``learn`` under ``cfg1`` (k = 1) and ``cfgk`` from one filled state and key: the same
-    learners (to ``tol``) and metric names, each of ``cfgk``'s metrics one reading per chunk.
-    Returns ``(g1, state, args, key, m1, mk)``."""
-    g1, state = _filled(cfg1)
-    gk = GPIM(cfgk, make_env(cfgk.env))
-    key = jax.random.PRNGKey(7)
-    args = (state.mu_buffer, state.theta_buffer, state.env_steps)
-    mu1, th1, d1, m1 = jax.jit(g1.learn)(state.mu, state.theta, state.disc, *args, key)
-    muk, thk, dk, mk = jax.jit(gk.learn)(state.mu, state.theta, state.disc, *args, key)
-    for a, b in zip(jax.tree_util.tree_leaves((mu1, th1, d1)), jax.tree_util.tree_leaves((muk, thk, dk))):
-        np.testing.assert_allclose(a, b, **tol)
-    n = cfgk.updates_per_step // cfgk.metrics_every
-    assert set(mk) == set(m1) and all(v.shape == (n,) for v in mk.values())
-    return g1, state, args, key, m1, mk
-
-
-def _train_steps_match(cfg1, cfgk, state, tol):
-    """One train step under each config: the same learners and metric names, every metric finite."""
-    s1, m1_step = jax.jit(make_train_step(cfg1, make_env(cfg1.env)))(state)
-    sk, mk_step = jax.jit(make_train_step(cfgk, make_env(cfgk.env)))(state)
-    assert set(mk_step) == set(m1_step) and all(np.isfinite(np.asarray(v)).all() for v in mk_step.values())
-    for a, b in zip(jax.tree_util.tree_leaves((s1.mu.params, s1.disc.params)),
-                    jax.tree_util.tree_leaves((sk.mu.params, sk.disc.params))):
-        np.testing.assert_allclose(a, b, **tol)
-
-
 def test_metrics_every_reads_metrics_from_a_trial_update_and_learns_the_same():
     """``metrics_every`` k: the learners after the loop are those of k = 1 (the same draws and
     updates; metrics off the loop change nothing they learn), and the metrics are, per chunk of k
@@ -104,8 +75,15 @@ def test_metrics_every_reads_metrics_from_a_trial_update_and_learns_the_same():
     k, U = 2, 4
     cfg1 = tiny_config(updates_per_step=U)
     cfgk = tiny_config(updates_per_step=U, metrics_every=k)
-    tol = dict(rtol=1e-5, atol=1e-6)
-    g1, state, args, key, m1, mk = _learn_both(cfg1, cfgk, tol)
+    g1, state = _filled(cfg1)
+    gk = GPIM(cfgk, make_env(cfgk.env))
+    key = jax.random.PRNGKey(7)
+    args = (state.mu_buffer, state.theta_buffer, state.env_steps)
+    mu1, th1, d1, m1 = jax.jit(g1.learn)(state.mu, state.theta, state.disc, *args, key)
+    muk, thk, dk, mk = jax.jit(gk.learn)(state.mu, state.theta, state.disc, *args, key)
+    for a, b in zip(jax.tree_util.tree_leaves((mu1, th1, d1)), jax.tree_util.tree_leaves((muk, thk, dk))):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    assert set(mk) == set(m1) and all(v.shape == (U // k,) for v in mk.values())
     # by hand: k updates on the first k draws, then the trial update's metrics on the reading draws
     draws = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(key, U))
     reads = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(jax.random.fold_in(key, 1), U // k))
@@ -120,31 +98,12 @@ def test_metrics_every_reads_metrics_from_a_trial_update_and_learns_the_same():
     # a reading is not a training batch's: the loop's own first-chunk metrics differ from it
     assert not np.allclose(np.asarray(m1["mu/critic_loss"][:k]).mean(), mk["mu/critic_loss"][0])
     # the train step with it: the same learners and metric names as k = 1, every metric finite
-    _train_steps_match(cfg1, cfgk, state, tol)
-
-
-@pytest.mark.parametrize("extra", [{}, {"goal_render": "state", "fuse_updates": "on"}], ids=["unfused", "fused"])
-def test_lazy_metrics_are_every_kth_updates_own_and_learn_the_same(extra):
-    """``metrics_mode="lazy"``: one copy of the update in the loop, its metrics realised in a
-    ``lax.cond`` on every k-th update: the learners are those of k = 1, and the metrics read are
-    exactly the k-th, 2k-th, ... updates' metrics of the k = 1 loop (no trial update)."""
-    k, U = 2, 4
-    cfg1 = tiny_config(updates_per_step=U, **extra)
-    cfgk = tiny_config(updates_per_step=U, metrics_every=k, metrics_mode="lazy", **extra)
-    tol = dict(rtol=1e-6, atol=1e-7)
-    g1, state, _, _, m1, mk = _learn_both(cfg1, cfgk, tol)
-    assert g1.fuse == (extra.get("fuse_updates") == "on")
-    for name in m1:
-        np.testing.assert_allclose(mk[name], np.asarray(m1[name])[k - 1::k], rtol=1e-6, atol=1e-7, err_msg=name)
-    # each chunk's first update's metrics are not what was read (the test tells the k-th from the first)
-    assert not np.allclose(mk["mu/critic_loss"], np.asarray(m1["mu/critic_loss"])[0::k])
-    # the train step with it: the same learners and metric names as k = 1, every metric finite
-    _train_steps_match(cfg1, cfgk, state, tol)
-
-
-def test_metrics_mode_is_checked():
-    with pytest.raises(ConfigError, match="metrics_mode must be trial or lazy"):
-        tiny_config(metrics_every=2, updates_per_step=4, metrics_mode="cond")
+    s1, m1_step = jax.jit(make_train_step(cfg1, make_env(cfg1.env)))(state)
+    sk, mk_step = jax.jit(make_train_step(cfgk, make_env(cfgk.env)))(state)
+    assert set(mk_step) == set(m1_step) and all(np.isfinite(np.asarray(v)).all() for v in mk_step.values())
+    for a, b in zip(jax.tree_util.tree_leaves((s1.mu.params, s1.disc.params)),
+                    jax.tree_util.tree_leaves((sk.mu.params, sk.disc.params))):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 
 def test_metrics_every_must_divide_the_updates():

@@ -57,13 +57,13 @@ def test_update_variant_parts_combine():
     over, opts = sv.variant_settings("psac+cmdopts")
     assert over == {"sac": {"parallel_update": True}}
     assert opts == {"xla_gpu_command_buffer_scheduling_mode": "CONCURRENT",
-                    "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"}
+                    "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
+                    "xla_gpu_autotune_max_solutions": "4"}
     assert sv.variant_settings("seq")[0] == {"parallel_disc": False, "sac": {"parallel_update": False}}
     over, opts = sv.variant_settings("fold+lt+notriton+twin")
     assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
     assert opts == {"xla_gpu_enable_cublaslt": True, "xla_gpu_enable_triton_gemm": False}
     assert sv.variant_settings("metrics64+unroll2") == ({"metrics_every": 64, "update_unroll": 2}, None)
-    assert sv.variant_settings("metrics64+lazy") == ({"metrics_every": 64, "metrics_mode": "lazy"}, None)
 
 
 def test_update_loop_trips_follow_the_chunks_and_the_unroll():

@@ -160,14 +160,15 @@ def test_gpu_preset_applies_only_on_an_accelerator():
     # the run wrote data_shards 1 where the preset says 0: one per device; and it ran before
     # sac.stacked_critic and sac.wide_first, whose stacked heads are the same function:
     # tests/test_stacked_critic.py, and before the parallel update order was the default: its
-    # config.json reads back sequential)
+    # config.json reads back sequential; and before metrics_every 64, which learns the same:
+    # tests/test_learn_draws.py)
     import dataclasses
     from pathlib import Path
 
     from gpim_jax.checkpoint import read_config
 
     def as_run(c):
-        return dataclasses.replace(c, data_shards=1, parallel_disc=False,
+        return dataclasses.replace(c, data_shards=1, parallel_disc=False, metrics_every=1,
                                    sac=dataclasses.replace(c.sac, stacked_critic=False, wide_first=False,
                                                            parallel_update=False))
 

@@ -11,13 +11,16 @@ def test_with_gpu_defaults():
     assert with_gpu_defaults("--xla_dump_to=/tmp/d", has_cuda=False) == "--xla_dump_to=/tmp/d"
     assert with_gpu_defaults("", has_cuda=True) == " ".join(GPU_FLAGS)
     assert with_gpu_defaults(" --xla_dump_to=/tmp/d ", has_cuda=True) == "--xla_dump_to=/tmp/d " + " ".join(GPU_FLAGS)
-    own = "--xla_gpu_enable_command_buffer=FUSION"  # the user's setting of one flag: nothing added
-    assert with_gpu_defaults(own, has_cuda=True) == own
-    own = "--xla_gpu_command_buffer_scheduling_mode=SERIALIZE"
-    assert with_gpu_defaults(own, has_cuda=True) == own
+    for own in ("--xla_gpu_enable_command_buffer=FUSION", "--xla_gpu_command_buffer_scheduling_mode=SERIALIZE",
+                "--xla_gpu_autotune_max_solutions=0"):  # the user's setting of a flag wins: the others are added
+        name = own.split("=")[0]
+        assert with_gpu_defaults(own, has_cuda=True) == " ".join([own] + [f for f in GPU_FLAGS if not f.startswith(name + "=")])
+    every = " ".join(f.split("=")[0] + "=x" for f in GPU_FLAGS)
+    assert with_gpu_defaults(every, has_cuda=True) == every
     other = "--xla_gpu_enable_command_buffer_foo=1"  # another flag whose name starts the same: added
     assert with_gpu_defaults(other, has_cuda=True) == other + " " + " ".join(GPU_FLAGS)
     assert any("CONCURRENT" in f for f in GPU_FLAGS) and any("WHILE" in f for f in GPU_FLAGS)
+    assert "--xla_gpu_autotune_max_solutions=4" in GPU_FLAGS
 
 
 def test_apply_gpu_defaults(monkeypatch):
