@@ -352,6 +352,7 @@ VARIANTS = {  # goal-mode suffix -> config overrides (none: the preset's default
     "_wfirst": {"sac": {"wide_first": True}},  # its first layer as one Dense over both heads (session 44)
     "_stackfirst": {"sac": {"wide_first": False}},  # the stacked first layer (the default before session 44)
     "_metrics64": {"metrics_every": 64},  # the update loop's metrics read once per 64 updates (session 45)
+    "_metrics256": {"metrics_every": 256},  # once per 256 (gcd(256, updates) where 256 does not divide them)
     "_metrics1": {"metrics_every": 1},  # every update's own metrics (the GPU presets' default before session 48)
 }
 

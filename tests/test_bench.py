@@ -231,6 +231,8 @@ def test_the_gpu_preset_reads_metrics_every_64_updates(monkeypatch):
     assert gpim_config(hc, 2048, "state", 51200).metrics_every == 64
     assert gpim_config(hc, 2, "state", 100).metrics_every == 4
     assert gpim_config(hc, 2048, "state", 51200, "_metrics1").metrics_every == 1
+    assert gpim_config(hc, 128, "state", 3200, "_metrics256").metrics_every == 128
+    assert split_mode("state_metrics256") == ("state", "_metrics256") and split_mode("state_metrics1") == ("state", "_metrics1")
 
 
 def test_a_failing_part_is_recorded_and_the_rest_runs(tmp_path):
