@@ -1,4 +1,4 @@
-# Issue 5, session 49, call 1 (~420 s on an H100/H200): N = 2048 with the GPU default of session 48
+# Issue 5, prepared in session 49, not yet run (~420 s on an H100/H200): N = 2048 with the GPU default of session 48
 # (halfcheetah GPU preset's metrics_every 64; --xla-defaults adds --xla_gpu_autotune_max_solutions=4
 # to the command-buffer flags), one process: the state row first (its compile cold: P4),
 # state_metrics1 (the default before session 48) beside it, the image row (P2), raw MJX stepping,
