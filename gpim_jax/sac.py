@@ -6,7 +6,11 @@ on (π_μ: the one-hot skill ω; π_θ: the rendered goal g). The goal passes th
 sample and shared: the critics get them with gradients (the encoder learns from π's Q loss, as
 the paper does for E), the actor and the target critics get them with ``stop_gradient``.
 
-Update order, as in brax's SAC: critic (and encoder) -> actor -> temperature -> Polyak targets.
+Update order: critic (and encoder), actor, temperature, then Polyak targets. With
+``sac.parallel_update`` (the default, brax SAC's order) the actor's loss reads the critic as it was
+before this update, and the temperature's step (in both orders) uses the log-probs of the actor
+before its step, so the three gradient steps do not depend on each other; without it the actor
+reads the updated critic.
 """
 
 from __future__ import annotations
