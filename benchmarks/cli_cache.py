@@ -7,8 +7,9 @@ summary, and the entries the cache holds after each run, as JSON.
     python -m benchmarks.cli_cache                                   # make train's default (nav2d)
     python -m benchmarks.cli_cache --env halfcheetah -- --total-env-steps 51200   # extra train flags after --
 
-Both runs use the same flags and seed; the cache is the only difference (the second run's
-history is identical, tests/test_jit_cache.py). P4 (a cold compile) is not this.
+Both runs use the same flags and seed; the cache is the only difference (on a CPU the second run's
+history is identical, tests/test_jit_cache.py; on a GPU a seed is not bitwise repeatable, so
+``eval_distance`` may differ). P4 (a cold compile) is not this.
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ loads them from disk instead of compiling them again.
 
 A train call took 19-51 s to compile on the GPUs measured (benchmarks/RESULTS.md, P4); with the
 cache, a later run of the same config, another seed of it included (the seed is data), loads it
-instead (``python -m benchmarks.cli_cache`` measures the saving; so far on CPU only). It does
+instead (``python -m benchmarks.cli_cache`` measures the saving: on an H200, halfcheetah's first
+train call 55.4 s cold and 15.0 s cached, session 52). It does
 not change a first (cold) compile: P4 is measured without it (``benchmarks.gpu`` never turns it
 on).
 
