@@ -1,5 +1,5 @@
 """XLA settings the CLI uses on a GPU: CUDA graphs built as a DAG of their kernels (independent
-kernels run at once) and the update loop itself inside the graph; a shorter GEMM autotuning.
+kernels run at once) and the update loop itself inside the graph; a shorter GEMM autotuning; no merged GEMMs.
 
 GPIM's update loop is a chain of ~120 small kernels per update (two SAC updates, vmapped, and
 q_φ's step: batch 512, hidden 256) that each run a few µs, so on a GPU the loop is bound by kernel
@@ -12,6 +12,18 @@ steady call 7.587 s with no flags, 5.667 s with these (−25%), compile unchange
 GEMM fusion instead of all of them. Measured on one H200 (session 48, ``bash
 benchmarks/s48/autotune.sh``, N = 2048, ``metrics_every`` 64, each row's compile cold in its own
 process): compile 26.8 s with it against 40.5 s without, steady call 8.063 s against 8.084 s.
+
+``--xla_gpu_dot_merger_threshold_mb=0``: XLA's dot merger stays off. With it on, XLA joins GEMMs
+that share an operand (the actor's forward on obs and on next_obs, the critic's first layer on the
+two actions) into one [2, B, 256] GEMM, and in session 48's GPU HLO each such GEMM is followed on
+the update's dependent chain by its own kernel that adds the bias and splits the rows again. Off,
+the same products run as separate GEMMs (why that is faster, e.g. the bias add fused into each,
+was not read from an HLO of the new setting). Measured on one H200 (session 53,
+``PART=screen bash benchmarks/s53/next_gpu.sh``, N = 2048 state-goal train call, one process per
+setting, twice each): steady call 7.428 / 7.493 s with it against 8.214 / 8.061 s without (−8.3%
+in the mean), cold compile 26.5 / 28.6 s against 26.5 / 29.5 s. (cuBLASLt GEMMs instead of
+Triton's, ``--xla_gpu_enable_triton_gemm=false --xla_gpu_enable_cublaslt=true``, were slower:
+10.421 s, and 9.712 s with the merger off too.)
 
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
@@ -30,6 +42,7 @@ GPU_FLAGS = (
     "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT",
     "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
     "--xla_gpu_autotune_max_solutions=4",  # the autotuner tries 4 kernels per GEMM (session 48)
+    "--xla_gpu_dot_merger_threshold_mb=0",  # no merged GEMMs with a separate bias add (session 53)
 )
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 

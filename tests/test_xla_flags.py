@@ -21,6 +21,7 @@ def test_with_gpu_defaults():
     assert with_gpu_defaults(other, has_cuda=True) == other + " " + " ".join(GPU_FLAGS)
     assert any("CONCURRENT" in f for f in GPU_FLAGS) and any("WHILE" in f for f in GPU_FLAGS)
     assert "--xla_gpu_autotune_max_solutions=4" in GPU_FLAGS
+    assert "--xla_gpu_dot_merger_threshold_mb=0" in GPU_FLAGS
 
 
 def test_apply_gpu_defaults(monkeypatch):
@@ -41,3 +42,21 @@ def test_cli_applies_them_first(monkeypatch):
     monkeypatch.setitem(cli.COMMANDS, "train", lambda argv: calls.append("train"))
     assert cli.main(["train"]) == 0
     assert calls == ["flags", "train"]
+
+
+def test_this_jaxlib_knows_every_flag():
+    """XLA aborts the process on a flag it does not know (``Unknown flag in XLA_FLAGS``); the GPU
+    flags are parsed on every backend, so the CPU jaxlib checks their names (a misspelt flag fails)."""
+    import os
+    import subprocess
+    import sys
+
+    def run(flags):
+        env = {**os.environ, "XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu", "GPIM_XLA_DEFAULTS": "0"}
+        return subprocess.run([sys.executable, "-c", "import jax.numpy as jnp; print(float(jnp.ones(3).sum()))"],
+                              env=env, capture_output=True, text=True, timeout=120)
+
+    ok = run(" ".join(GPU_FLAGS))
+    assert ok.returncode == 0 and ok.stdout.strip() == "3.0", ok.stderr[-500:]
+    bad = run("--xla_gpu_dot_merger_threshold_megabytes=0")  # the check itself can fail
+    assert bad.returncode != 0 and "Unknown flag" in bad.stderr
