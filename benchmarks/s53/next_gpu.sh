@@ -1,4 +1,5 @@
-# Issue 5, session 53's GPU calls (carry [".whl"]; the wheels from ../shared/tools/device-wheels.sh,
+# Issue 5, session 53's GPU calls (run at d9dee56; since e4bacd1 the GPU default includes B's flag,
+# so A below is B there) (carry [".whl"]; the wheels from ../shared/tools/device-wheels.sh,
 # trimmed by benchmarks/trim_wheels.sh). Session 52 left P1 at 2048 on the bar (1.496; steady call
 # 8.128 s where 8.106 s passes). In session 48's GPU HLO every GEMM of the update loop is a Triton
 # fusion (51 __triton_nested_gemm_fusion, no cuBLAS call), and XLA's dot merger joins the two actor
