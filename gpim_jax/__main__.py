@@ -6,7 +6,8 @@
 
 ``train``'s defaults are the preset of the env named by ``--env`` (or, with ``--resume``, the run's
 saved config); every other flag overrides one field. Errors in the input are one line, exit 2.
-With a CUDA build of JAX it adds XLA's command-buffer settings to ``XLA_FLAGS`` (gpim_jax/xla_flags.py;
+With a CUDA build of JAX it adds XLA's GPU settings to ``XLA_FLAGS`` (command buffers as DAGs, a
+shorter GEMM autotuning, no dot merger; gpim_jax/xla_flags.py;
 ``GPIM_XLA_DEFAULTS=0`` or your own setting of those flags keeps them off). It keeps compiled
 programs in JAX's persistent compilation cache (``~/.cache/gpim_jax/jit``; ``GPIM_JIT_CACHE=DIR``
 or ``off``; gpim_jax/jit_cache.py), so a rerun, a resume or another seed of a config does not
@@ -134,7 +135,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     from gpim_jax import jit_cache
     from gpim_jax.xla_flags import apply_gpu_defaults
 
-    apply_gpu_defaults()  # on a GPU: CUDA graphs as DAGs (gpim_jax/xla_flags.py); before any computation
+    apply_gpu_defaults()  # on a GPU: XLA's settings of gpim_jax/xla_flags.py; before any computation
     jit_cache.enable()  # compiled programs kept on disk for the next run (gpim_jax/jit_cache.py)
     try:
         COMMANDS[argv[0]](argv[1:])
