@@ -30,3 +30,30 @@ for w in glob.glob(".whl/mujoco_mjx-*.whl"):
     os.replace(tmp, w)
 PY
 du -sh .whl
+# Session 54: tree (45 MB) + .whl (20.9 MB) passed the carry limit again. distrax imports only
+# tensorflow_probability.substrates.jax (plus tfp's python/internal backend and its distributions,
+# bijectors, math); repack tfp-nightly without its numpy substrate and its TF-only experimental,
+# sts, layers, mcmc and optimizer packages (7.0 -> 3.9 MB). Checked here: distrax's tanh-squashed
+# Gaussian samples, and tests/test_sac_disc.py + tests/test_mujoco.py pass with the trimmed wheel.
+python3 - <<'PY'
+import glob, os, zipfile
+drop = tuple("tensorflow_probability/" + d + "/" for d in (
+    "substrates/numpy", "python/experimental", "python/sts", "python/layers", "python/mcmc",
+    "python/optimizer"))
+for w in glob.glob(".whl/tfp_nightly-*.whl"):
+    src = zipfile.ZipFile(w)
+    if not any(n.startswith(drop) for n in src.namelist()):
+        continue
+    tmp = w + ".tmp"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            if info.filename.startswith(drop):
+                continue
+            data = src.read(info.filename)
+            if info.filename.endswith(".dist-info/RECORD"):
+                data = b"".join(l for l in data.splitlines(True) if not l.decode().startswith(drop))
+            dst.writestr(info, data)
+    src.close()
+    os.replace(tmp, w)
+PY
+du -sh .whl
