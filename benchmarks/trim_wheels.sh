@@ -57,3 +57,12 @@ for w in glob.glob(".whl/tfp_nightly-*.whl"):
     os.replace(tmp, w)
 PY
 du -sh .whl
+# The carry counts the tracked tree with .whl: print both (session 54: 45.6 + 17.8 MB) and warn
+# before the device refuses the call.
+python3 - <<'PY'
+import os, subprocess
+tree = sum(os.path.getsize(f) for f in subprocess.run(["git", "ls-files", "-z"], capture_output=True, text=True).stdout.split("\0") if f and os.path.isfile(f))
+whl = sum(e.stat().st_size for e in os.scandir(".whl") if e.is_file())
+print(f"carry: tree {tree / 1e6:.1f} MB + .whl {whl / 1e6:.1f} MB = {(tree + whl) / 1e6:.1f} MB (session 54: 65.9 MB was refused, so keep under 64 MB)"
+      + ("  WARNING: over 64 MB, the device may refuse it" if tree + whl > 64e6 else ""))
+PY
