@@ -11,7 +11,9 @@ E=halfcheetah; N=5120000; SEED=${SEED:-0}; R=learn_seed$SEED; mkdir -p $OUT/$R/$
 timeout ${TRAIN_S:-320} python3 -m gpim_jax train --env $E --run-dir $OUT/$R/$E/gpim --total-env-steps $N --seed $SEED \
   --theta-hindsight 0.25 --disc.time-input > $OUT/$R/train.log 2>&1
 echo "train rc=$? $(( $(date +%s)-s )) s"; grep -v -i "warn\|warp" $OUT/$R/train.log | tail -n 2
+# the training run without its checkpoints, in case the call ends during the eval (session 54: seed 2)
+tar czf $OUT/${R}_train.tgz --exclude=checkpoints -C $OUT $R
 timeout ${EVAL_S:-150} python3 -m experiments.mujoco --env $E --out $OUT/$R/$E --no-html --eval-only \
   --overrides "{\"total_env_steps\": $N}" > $OUT/$R/eval.log 2>&1
 echo "eval rc=$? $(( $(date +%s)-s )) s"; grep -v -i "warn\|warp" $OUT/$R/eval.log | tail -n 6
-rm -rf $OUT/$R/$E/gpim/checkpoints; tar czf $OUT/$R.tgz -C $OUT $R && rm -rf $OUT/$R
+rm -rf $OUT/$R/$E/gpim/checkpoints; tar czf $OUT/$R.tgz -C $OUT $R && rm -rf $OUT/$R $OUT/${R}_train.tgz
