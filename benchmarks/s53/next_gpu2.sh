@@ -1,4 +1,4 @@
-# Issue 5, prepared in session 53 for the next GPU session (not yet run; carry [".whl"], the wheels
+# Issue 5, prepared in session 53 for the next GPU session (session 54 ran PART=learn for seeds 0-2, see benchmarks/s54/README.md; PART=brax2 not yet run; carry [".whl"], the wheels
 # from ../shared/tools/device-wheels.sh trimmed by benchmarks/trim_wheels.sh). Fire each call right
 # after the last: the machine is given back after 30 s idle.
 #   PART=brax2 bash benchmarks/s53/next_gpu2.sh   # ~440 s: is brax SAC slower with the dot merger off?
