@@ -7,12 +7,11 @@ for CUDA without a GPU (``lower(lowering_platforms=("cuda",))``); nothing is com
 
 For each setting of ``jax_threefry_gpu_kernel_lowering`` (off: JAX's default, every threefry
 hash as twenty unrolled rounds of integer ops; on: one custom call of JAX's CUDA kernel per hash,
-``gpim_jax.xla_flags.GPU_JAX_CONFIG``) it prints the StableHLO operations of the lowered train
+session 55's candidate for the GPU default, not taken: see ``gpim_jax/xla_flags.py``) it prints the StableHLO operations of the lowered train
 call (one train step), counted as XLA sees them once it inlines every function call (a function
 called from k places counts k times; the bodies of loops once), constants left out, and how many
-of them sit inside threefry's lowering. The numbers of the docstring of ``gpim_jax/xla_flags.py``
-come from the default: halfcheetah's GPU preset on the mjx backend at 16 envs per policy (the env
-count does not change the program, only its shapes).
+of them sit inside threefry's lowering. The default is halfcheetah's GPU preset on the mjx backend
+at 16 envs per policy (the env count does not change the program, only its shapes).
 """
 
 from __future__ import annotations

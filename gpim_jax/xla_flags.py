@@ -25,13 +25,11 @@ in the mean), cold compile 26.5 / 28.6 s against 26.5 / 29.5 s. (cuBLASLt GEMMs 
 Triton's, ``--xla_gpu_enable_triton_gemm=false --xla_gpu_enable_cublaslt=true``, were slower:
 10.421 s, and 9.712 s with the merger off too.)
 
-One JAX setting goes with them, ``jax_threefry_gpu_kernel_lowering`` (:data:`GPU_JAX_CONFIG`): on a
-GPU, JAX lowers each threefry hash (every key split and random draw) to one call of its CUDA
-kernel instead of the hash's twenty unrolled rounds of integer ops. The numbers are the same (the
-same function of the key, computed by a kernel); the program XLA compiles is smaller: the
-halfcheetah GPU preset's train call, lowered for CUDA on a CPU (``python -m
-benchmarks.lowered_size``), has 30% fewer operations with it (17,093 against 24,454; constants not counted). The user's
-``JAX_THREEFRY_GPU_KERNEL_LOWERING`` (``=0`` keeps JAX's unrolled lowering) wins.
+Not among them: JAX's threefry kernel (``jax_threefry_gpu_kernel_lowering``), which lowers each
+random draw and key split to one CUDA kernel call instead of twenty unrolled rounds of integer ops.
+It leaves the train call 30% smaller (``python -m benchmarks.lowered_size``) and compiled it 4–5 s
+faster, but the call ran 35% slower and needed 2.3 GiB instead of 0.87 (session 55, one H200,
+``PART=tf bash benchmarks/s55/next_gpu.sh``).
 
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
@@ -52,7 +50,6 @@ GPU_FLAGS = (
     "--xla_gpu_autotune_max_solutions=4",  # the autotuner tries 4 kernels per GEMM (session 48)
     "--xla_gpu_dot_merger_threshold_mb=0",  # no merged GEMMs with a separate bias add (session 53)
 )
-GPU_JAX_CONFIG = {"jax_threefry_gpu_kernel_lowering": True}  # fewer ops to compile, same numbers
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 
 
@@ -77,25 +74,14 @@ def with_gpu_defaults(xla_flags: str, has_cuda: bool) -> str:
     return " ".join(([xla_flags.strip()] if xla_flags.strip() else []) + added)
 
 
-def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None, update_config=None) -> str:
+def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None) -> str:
     """Set ``XLA_FLAGS`` in ``environ`` (default ``os.environ``) to :func:`with_gpu_defaults` of it,
-    unless ``GPIM_XLA_DEFAULTS=0``, and, with CUDA, each setting of :data:`GPU_JAX_CONFIG` whose
-    environment variable (its name in capitals) the user did not set, through ``update_config``
-    (default ``jax.config.update``). Returns the ``XLA_FLAGS`` it leaves."""
+    unless ``GPIM_XLA_DEFAULTS=0``. Returns the value it leaves."""
     env = os.environ if environ is None else environ
     current = env.get("XLA_FLAGS", "")
     if env.get("GPIM_XLA_DEFAULTS", "1") == "0":
         return current
-    has_cuda = has_cuda_plugin()
-    new = with_gpu_defaults(current, has_cuda)
+    new = with_gpu_defaults(current, has_cuda_plugin())
     if new != current:
         env["XLA_FLAGS"] = new
-    if has_cuda:
-        if update_config is None:
-            import jax
-
-            update_config = jax.config.update
-        for name, value in GPU_JAX_CONFIG.items():
-            if name.upper() not in env:
-                update_config(name, value)
     return new
