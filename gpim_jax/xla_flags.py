@@ -27,9 +27,9 @@ Triton's, ``--xla_gpu_enable_triton_gemm=false --xla_gpu_enable_cublaslt=true``,
 
 Not among them: JAX's threefry kernel (``jax_threefry_gpu_kernel_lowering``), which lowers each
 random draw and key split to one CUDA kernel call instead of twenty unrolled rounds of integer ops.
-It leaves the train call 30% smaller (``python -m benchmarks.lowered_size``) and compiled it 4–5 s
-faster, but the call ran 35% slower and needed 2.3 GiB instead of 0.87 (session 55, one H200,
-``PART=tf bash benchmarks/s55/next_gpu.sh``).
+It leaves the train call 30% smaller (``python -m benchmarks.lowered_size``) and its cold compile
+5.2 s shorter at N = 2048, but the call took 54% longer (35% fewer env steps/s) and needed 2,286 MiB
+instead of 852 (session 55, one H200, ``PART=tf bash benchmarks/s55/next_gpu.sh``).
 
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
