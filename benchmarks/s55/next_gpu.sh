@@ -13,6 +13,10 @@
 #              the same process), then brax SAC alone with no settings of ours (XLA's and JAX's
 #              defaults: brax as its users run it), and P1 against that one too
 #   SEED=2 PART=learn (~270 s) the learning check's seed 2 (session 41's script, the GPU default)
+#   PART=fa    (~190 s) the 2048 state row with XLA's timers, one process each: A the GPU default,
+#              F the same + --xla_gpu_experimental_enable_fusion_autotuner=false (no autotuning of
+#              the tile sizes of XLA's Triton block-level fusions); prints config-assigner's time
+#              and how many candidate modules it compiled (its fusion-dispatch-pipeline runs)
 #   PART=timers (~170 s) XLA's pass timers of the 2048 state row's cold compile, one process each:
 #              the GPU default, then the same with --xla_gpu_autotune_level=0
 . benchmarks/device_setup.sh
@@ -39,6 +43,16 @@ case ${PART:-tf} in
       echo "plain rc=$? $(( $(date +%s)-s )) s"; grep -E "^\| 2048 \|" $OUT/brax_plain.txt
       python3 -m benchmarks.gpu --combine $OUT/p1_2048.json:gpim_state/2048 $OUT/brax_plain.json:brax_sac/2048 \
         --out $OUT/p1_vs_plain.json 2>&1 | grep -E "^\| 2048|P1";;
+  fa) for v in A F; do X=; [ $v = F ] && X=--xla_gpu_experimental_enable_fusion_autotuner=false
+        XLA_FLAGS="$X" TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1,hlo_pass_pipeline=1 timeout 120 \
+          python3 -m benchmarks.gpu --xla-defaults --envs 2048 --goal-modes state --parts gpim --gpim-calls 2 \
+          --time-budget-s 90 --out $OUT/fa_$v.json > $OUT/fa_$v.log 2>&1
+        echo "$v rc=$? $(( $(date +%s)-s )) s: $(grep -E '^\| 2048 \| gpim_state' $OUT/fa_$v.log)"
+        grep -E "RunHloPasses for jit_call|RunBackend for jit_call" $OUT/fa_$v.log | sed 's/^.*\] //; s/(cumulative.*//'
+        awk '/HLO pass: priority-fusion/{n++} n>=2' $OUT/fa_$v.log | grep -E "config-assigner time" | sed 's/^.*HLO pass: //; s/(cumulative.*//' | tail -n 1
+        echo "candidate compiles: $(awk '/HLO pass: priority-fusion/{n++} n>=2' $OUT/fa_$v.log | grep -c 'fusion-dispatch-pipeline')"
+        grep -E "RunHloPasses|RunBackend|HLO pass: |^\| 2048 \|" $OUT/fa_$v.log | sed 's/^.*\] //' | grep -vE "time: [0-9.]+ us |time: [0-9](\.[0-9]+)? ms " | gzip -9 > $OUT/fa_${v}_passes.txt.gz; rm -f $OUT/fa_$v.log
+      done;;
   timers) for v in default at0; do X=; [ $v = at0 ] && X=--xla_gpu_autotune_level=0
             XLA_FLAGS="$X" TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1,hlo_pass_pipeline=1 timeout 150 \
               python3 -m benchmarks.gpu --xla-defaults --envs 2048 --goal-modes state --parts gpim --gpim-calls 2 \
