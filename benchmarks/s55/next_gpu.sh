@@ -17,6 +17,11 @@
 #              F the same + --xla_gpu_experimental_enable_fusion_autotuner=false (no autotuning of
 #              the tile sizes of XLA's Triton block-level fusions); prints config-assigner's time
 #              and how many candidate modules it compiled (its fusion-dispatch-pipeline runs)
+#   PART=gemms (~100 s, not yet run) which GEMM fusions XLA autotunes, and the search per fusion: the
+#              2048 state row with --xla_gpu_dump_autotune_logs_to (every candidate config tried,
+#              per fusion) and --xla_gpu_dump_autotune_results_to (the config chosen per fusion);
+#              both files come back gzipped. Count the fusions and candidates per fusion with
+#              zcat gemm_logs.txt.gz | grep -c 'fusion_name' (one entry per fusion autotuned)
 #   PART=timers (~170 s) XLA's pass timers of the 2048 state row's cold compile, one process each:
 #              the GPU default, then the same with --xla_gpu_autotune_level=0
 . benchmarks/device_setup.sh
@@ -53,6 +58,11 @@ case ${PART:-tf} in
         echo "candidate compiles: $(awk '/HLO pass: priority-fusion/{n++} n>=2' $OUT/fa_$v.log | grep -c 'fusion-dispatch-pipeline')"
         grep -E "RunHloPasses|RunBackend|HLO pass: |^\| 2048 \|" $OUT/fa_$v.log | sed 's/^.*\] //' | grep -vE "time: [0-9.]+ us |time: [0-9](\.[0-9]+)? ms " | gzip -9 > $OUT/fa_${v}_passes.txt.gz; rm -f $OUT/fa_$v.log
       done;;
+  gemms) XLA_FLAGS="--xla_gpu_dump_autotune_logs_to=$OUT/gemm_logs.txt --xla_gpu_dump_autotune_results_to=$OUT/gemm_results.txt" \
+          timeout 120 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --goal-modes state --parts gpim --gpim-calls 2 \
+          --time-budget-s 90 --out $OUT/gemms.json > $OUT/gemms.txt 2>&1
+        echo "rc=$? $(( $(date +%s)-s )) s: $(grep -E '^\| 2048 \| gpim_state' $OUT/gemms.txt)"
+        ls -la $OUT; gzip -f $OUT/gemm_logs.txt $OUT/gemm_results.txt;;
   timers) for v in default at0; do X=; [ $v = at0 ] && X=--xla_gpu_autotune_level=0
             XLA_FLAGS="$X" TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1,hlo_pass_pipeline=1 timeout 150 \
               python3 -m benchmarks.gpu --xla-defaults --envs 2048 --goal-modes state --parts gpim --gpim-calls 2 \
