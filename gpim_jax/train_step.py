@@ -786,15 +786,19 @@ class GPIM:
             return carry, jnp.stack([jnp.asarray(x, jnp.float32) for x in leaves])
 
         # every update's replay slots and SAC keys, drawn before the loop (the same draws, update
-        # by update, as learn_step draws from that update's key)
-        draws = jax.vmap(lambda k: self.draws(k, mu_buffer, theta_buffer))(jax.random.split(key, cfg.updates_per_step))
+        # by update, as learn_step draws from that update's key); with metrics_every k > 1, the
+        # draws of the U / k metrics readings after them, in the same vmapped call (one copy of the
+        # draws' random ops in the program). JAX's split is partitionable (its default), so the
+        # first U keys of split(key, U + U / k) are split(key, U): the updates' draws do not depend on k.
+        n_updates = cfg.updates_per_step
+        n_reads = n_updates // cfg.metrics_every if cfg.metrics_every > 1 else 0
+        drawn = jax.vmap(lambda k: self.draws(k, mu_buffer, theta_buffer))(jax.random.split(key, n_updates + n_reads))
+        draws = jax.tree_util.tree_map(lambda x: x[:n_updates], drawn)
         carry = (stack(mu, theta), None, disc) if self.fuse else (mu, theta, disc)
         if cfg.metrics_every > 1:  # chunks of k quiet updates, each followed by one metrics reading
             k = cfg.metrics_every
             chunked = jax.tree_util.tree_map(lambda x: x.reshape((-1, k) + x.shape[1:]), draws)
-            n_chunks = cfg.updates_per_step // k
-            reads = jax.vmap(lambda kk: self.draws(kk, mu_buffer, theta_buffer))(
-                jax.random.split(jax.random.fold_in(key, 1), n_chunks))
+            reads = jax.tree_util.tree_map(lambda x: x[n_updates:], drawn)
 
             def quiet(c, d):  # an update whose metrics nothing reads: XLA computes none of them
                 return self.learn_step(c, None, mu_buffer, theta_buffer, env_steps, draws=d)[0], None

@@ -86,7 +86,8 @@ def test_metrics_every_reads_metrics_from_a_trial_update_and_learns_the_same():
     assert set(mk) == set(m1) and all(v.shape == (U // k,) for v in mk.values())
     # by hand: k updates on the first k draws, then the trial update's metrics on the reading draws
     draws = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(key, U))
-    reads = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(jax.random.fold_in(key, 1), U // k))
+    # the readings' draws: from the keys after the updates' ones (split(key, U + U/k)[U:])
+    reads = jax.vmap(lambda kk: g1.draws(kk, *args[:2]))(jax.random.split(key, U + U // k)[U:])
     carry = (stack(state.mu, state.theta), None, state.disc) if g1.fuse else (state.mu, state.theta, state.disc)
     one = jax.jit(lambda c, d: g1.learn_step(c, None, *args, draws=d))
     for c_i in range(U // k):
