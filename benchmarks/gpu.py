@@ -172,7 +172,7 @@ def device_info() -> dict:
             info[mod] = None
     info["compilation_cache_dir"] = jax.config.jax_compilation_cache_dir
     info["xla_flags"] = os.environ.get("XLA_FLAGS", "")
-    info["threefry_gpu_kernel"] = bool(jax.config.jax_threefry_gpu_kernel_lowering)  # gpim_jax.xla_flags
+    info["threefry_gpu_kernel"] = bool(jax.config.jax_threefry_gpu_kernel_lowering)  # off by default: gpim_jax/xla_flags.py
     return info
 
 

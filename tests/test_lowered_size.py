@@ -7,11 +7,11 @@ from benchmarks.lowered_size import _config_set, inlined_ops, lowered_text
 from envs import make_env
 from gpim_jax.config import preset, with_overrides
 
-SPLIT_KERNEL = "cu_threefry2x32_ffi"
+THREEFRY_KERNEL = "cu_threefry2x32_ffi"
 
 
 def test_inlined_ops_counts_each_call_site():
-    """A function called from two places counts twice; constants do not count; loops count once."""
+    """A function called from two places counts twice; constants do not count; custom calls are named."""
     text = """
 module @m {
   func.func public @main(%a: tensor<f32>) -> tensor<f32> {
@@ -34,7 +34,7 @@ module @m {
   }
 }"""
     # main: add (1) + 2 × f (multiply 1 + threefry 3: xor, add, custom_call)
-    assert inlined_ops(text) == {"total": 9, "threefry": 6, "custom_calls": {SPLIT_KERNEL: 1}}
+    assert inlined_ops(text) == {"total": 9, "threefry": 6, "custom_calls": {THREEFRY_KERNEL: 1}}
 
 
 def test_threefry_kernel_lowering_shrinks_a_random_draw():
@@ -47,8 +47,8 @@ def test_threefry_kernel_lowering_shrinks_a_random_draw():
         with _config_set("jax_threefry_gpu_kernel_lowering", kernel):
             sizes[kernel] = inlined_ops(f.trace(jax.random.PRNGKey(0)).lower(lowering_platforms=("cuda",)).as_text())
     assert jax.config.jax_threefry_gpu_kernel_lowering == before
-    assert sizes[False]["threefry"] >= 80 and SPLIT_KERNEL not in sizes[False]["custom_calls"]
-    assert sizes[True]["custom_calls"].get(SPLIT_KERNEL) == 1 and sizes[True]["threefry"] < 20
+    assert sizes[False]["threefry"] >= 80 and THREEFRY_KERNEL not in sizes[False]["custom_calls"]
+    assert sizes[True]["custom_calls"].get(THREEFRY_KERNEL) == 1 and sizes[True]["threefry"] < 20
     assert sizes[False]["total"] - sizes[True]["total"] >= 60
 
 
@@ -63,6 +63,6 @@ def test_train_call_lowered_for_cuda_has_threefry_in_it():
     kernel = inlined_ops(lowered_text(cfg, env, kernel=True))
     # (here 9,505 ops, 5,307 of them threefry's; with the kernel 4,378, 13 kernel calls)
     assert unrolled["threefry"] > 0.3 * unrolled["total"], unrolled
-    assert kernel["custom_calls"].get(SPLIT_KERNEL, 0) >= 5 and kernel["threefry"] < 0.1 * unrolled["threefry"]
+    assert kernel["custom_calls"].get(THREEFRY_KERNEL, 0) >= 5 and kernel["threefry"] < 0.1 * unrolled["threefry"]
     # the rest of the program is the same: only threefry's part shrank
     assert abs((unrolled["total"] - unrolled["threefry"]) - (kernel["total"] - kernel["threefry"])) < 0.02 * unrolled["total"]
