@@ -54,8 +54,8 @@ case ${PART:-tf} in
           --time-budget-s 90 --out $OUT/fa_$v.json > $OUT/fa_$v.log 2>&1
         echo "$v rc=$? $(( $(date +%s)-s )) s: $(grep -E '^\| 2048 \| gpim_state' $OUT/fa_$v.log)"
         grep -E "RunHloPasses for jit_call|RunBackend for jit_call" $OUT/fa_$v.log | sed 's/^.*\] //; s/(cumulative.*//'
-        awk '/HLO pass: priority-fusion/{n++} n>=2' $OUT/fa_$v.log | grep -E "config-assigner time" | sed 's/^.*HLO pass: //; s/(cumulative.*//' | tail -n 1
-        echo "candidate compiles: $(awk '/HLO pass: priority-fusion/{n++} n>=2' $OUT/fa_$v.log | grep -c 'fusion-dispatch-pipeline')"
+        awk '/HLO pass: config-assigner time/{c=$0} /RunHloPasses for jit_call/{print c; exit}' $OUT/fa_$v.log | sed 's/^.*HLO pass: //; s/(cumulative.*//'
+        echo "candidate compiles (the train call's): $(awk '/RunHloPasses for jit_init/{a=1} a && /fusion-dispatch-pipeline/{n++} /RunHloPasses for jit_call/{print n+0; exit}' $OUT/fa_$v.log)"
         grep -E "RunHloPasses|RunBackend|HLO pass: |^\| 2048 \|" $OUT/fa_$v.log | sed 's/^.*\] //' | grep -vE "time: [0-9.]+ us |time: [0-9](\.[0-9]+)? ms " | gzip -9 > $OUT/fa_${v}_passes.txt.gz; rm -f $OUT/fa_$v.log
       done;;
   gemms) XLA_FLAGS="--xla_gpu_dump_autotune_logs_to=$OUT/gemm_logs.txt --xla_gpu_dump_autotune_results_to=$OUT/gemm_results.txt" \
