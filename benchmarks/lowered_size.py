@@ -36,7 +36,8 @@ _OP = re.compile(r"\b(stablehlo|chlo|mhlo)\.([a-z_]+)")
 
 def inlined_ops(mlir_text: str) -> dict:
     """``total``: operations of ``main`` with every ``func.call`` inlined (constants left out);
-    ``threefry``: those inside ``threefry2x32`` functions; ``custom_calls``: by target name."""
+    ``threefry``: those inside ``threefry2x32`` functions; ``custom_calls``: the custom calls by
+    target name as they appear in the text (not multiplied by the call sites of their function)."""
     own, calls, cur = {}, collections.defaultdict(collections.Counter), None
     targets = collections.Counter()
     for line in mlir_text.splitlines():
@@ -71,13 +72,12 @@ def lowered_text(config, env, kernel: bool) -> str:
     """The train call's StableHLO for CUDA, with the threefry kernel lowering ``kernel``."""
     call = make_train_call(config, env, num_steps=1)
     shapes = jax.eval_shape(GPIM(config, env).init, jax.random.PRNGKey(0))
-    with jax.threefry_gpu_kernel_lowering(kernel) if hasattr(jax, "threefry_gpu_kernel_lowering") \
-            else _config_set("jax_threefry_gpu_kernel_lowering", kernel):
+    with config_set("jax_threefry_gpu_kernel_lowering", kernel):
         return call.trace(shapes).lower(lowering_platforms=("cuda",)).as_text()
 
 
-class _config_set:
-    """``jax.config`` set for a ``with`` block (where JAX exports no context manager for it)."""
+class config_set:
+    """``jax.config`` setting ``name`` set to ``value`` for a ``with`` block, restored after it."""
 
     def __init__(self, name, value):
         self.name, self.value = name, value

@@ -27,7 +27,8 @@ Triton's, ``--xla_gpu_enable_triton_gemm=false --xla_gpu_enable_cublaslt=true``,
 
 Not among them: JAX's threefry kernel (``jax_threefry_gpu_kernel_lowering``), which lowers each
 random draw and key split to one CUDA kernel call instead of twenty unrolled rounds of integer ops.
-It leaves the train call 30% smaller (``python -m benchmarks.lowered_size``) and its cold compile
+It left the train call 30% smaller (24,454 → 17,093 operations, ``python -m benchmarks.lowered_size``;
+26% since the draws of ``GPIM.learn`` were merged, 22,591 → 16,781) and its cold compile
 5.2 s shorter at N = 2048, but the call took 54% longer (35% fewer env steps/s) and needed 2,286 MiB
 instead of 852 (session 55, one H200, ``PART=tf bash benchmarks/s55/next_gpu.sh``).
 

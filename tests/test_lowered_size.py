@@ -3,7 +3,7 @@ much of it is threefry (issue 5, P4: session 55 measured JAX's threefry kernel w
 
 import jax
 
-from benchmarks.lowered_size import _config_set, inlined_ops, lowered_text
+from benchmarks.lowered_size import config_set, inlined_ops, lowered_text
 from envs import make_env
 from gpim_jax.config import preset, with_overrides
 
@@ -44,7 +44,7 @@ def test_threefry_kernel_lowering_shrinks_a_random_draw():
     f = jax.jit(lambda k: jax.random.normal(k, (64,)) + 1.0)
     sizes = {}
     for kernel in (False, True):
-        with _config_set("jax_threefry_gpu_kernel_lowering", kernel):
+        with config_set("jax_threefry_gpu_kernel_lowering", kernel):
             sizes[kernel] = inlined_ops(f.trace(jax.random.PRNGKey(0)).lower(lowering_platforms=("cuda",)).as_text())
     assert jax.config.jax_threefry_gpu_kernel_lowering == before
     assert sizes[False]["threefry"] >= 80 and THREEFRY_KERNEL not in sizes[False]["custom_calls"]
@@ -61,7 +61,7 @@ def test_train_call_lowered_for_cuda_has_threefry_in_it():
     env = make_env("nav2d")
     unrolled = inlined_ops(lowered_text(cfg, env, kernel=False))
     kernel = inlined_ops(lowered_text(cfg, env, kernel=True))
-    # (here 9,505 ops, 5,307 of them threefry's; with the kernel 4,378, 13 kernel calls)
+    # (here 9,505 ops, 5,307 of them threefry's; with the kernel 4,378, 13 kernel calls in the text)
     assert unrolled["threefry"] > 0.3 * unrolled["total"], unrolled
     assert kernel["custom_calls"].get(THREEFRY_KERNEL, 0) >= 5 and kernel["threefry"] < 0.1 * unrolled["threefry"]
     # the rest of the program is the same: only threefry's part shrank

@@ -20,8 +20,8 @@
 #   PART=gemms (~100 s, not yet run) which GEMM fusions XLA autotunes, and the search per fusion: the
 #              2048 state row with --xla_gpu_dump_autotune_logs_to (every candidate config tried,
 #              per fusion) and --xla_gpu_dump_autotune_results_to (the config chosen per fusion);
-#              both files come back gzipped. Count the fusions and candidates per fusion with
-#              zcat gemm_logs.txt.gz | grep -c 'fusion_name' (one entry per fusion autotuned)
+#              both files come back gzipped. The logs' format has not been seen here yet: count
+#              the fusions and the candidates per fusion from it once it comes back
 #   PART=timers (~170 s) XLA's pass timers of the 2048 state row's cold compile, one process each:
 #              the GPU default, then the same with --xla_gpu_autotune_level=0
 . benchmarks/device_setup.sh
