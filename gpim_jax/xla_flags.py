@@ -31,6 +31,12 @@ It left the train call 30% smaller (24,454 → 17,093 operations, ``python -m be
 26% since the draws of ``GPIM.learn`` were merged, 22,591 → 16,781) and its cold compile
 5.2 s shorter at N = 2048, but the call took 54% longer (35% fewer env steps/s) and needed 2,286 MiB
 instead of 852 (session 55, one H200, ``PART=tf bash benchmarks/s55/next_gpu.sh``).
+Nor ``--xla_gpu_gemm_rewrite_size_threshold=1000`` (MJX's small batched products as elemental dots)
+or ``--xla_gpu_experimental_autotune_backends=TRITON,BLOCK_LEVEL_EMITTER,NATIVE_EMITTER`` (no
+cuBLASLt candidates, which won none of the 48 GEMM fusions in XLA's autotune log). Neither compiled
+measurably faster, with the default's cold compile itself spreading over 27.6–44.5 s on one kind
+of H100 host (session 56, ``benchmarks/s56/README.md``). jax 0.11.2's XLA rejects
+``--xla_gpu_enable_split_k_autotuning``.
 
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where

@@ -1,0 +1,11 @@
+# row TAG MODE N [VAR=value...]: one benchmarks.gpu row alone in its own process (the state goal
+# modes of benchmarks/gpu.py VARIANTS), after a fixed Python loop that times the host's CPU.
+s=${s:-$(date +%s)}
+cpu_probe() { python3 -c "import time; t = time.perf_counter(); sum(i * i for i in range(10**7)); print(f'cpu probe {time.perf_counter() - t:.3f} s')"; }
+row() {
+  local tag=$1 mode=$2 n=$3; shift 3
+  local probe; probe=$(cpu_probe)
+  env "$@" timeout 130 python3 -m benchmarks.gpu --xla-defaults --envs $n --goal-modes $mode --parts gpim \
+    --gpim-calls 2 --time-budget-s 100 --out $OUT/${tag}.json > $OUT/${tag}.txt 2>&1
+  echo "$tag rc=$? $(( $(date +%s)-s )) s, $probe: $(grep -E "^\| $n \| gpim_" $OUT/${tag}.txt | cut -d'|' -f2-6)"
+}
