@@ -4,7 +4,9 @@
 
 1. every benchmarks.gpu row: cold compile split into lowering and XLA, XLA's time per second of
    lowering (lowering is pure Python, so it times the host's CPU at that moment), the steady call
-   and env steps/s, with the XLA_FLAGS the row added to the GPU default;
+   and env steps/s, with the XLA_FLAGS the row added to the GPU default and the Python probe timed
+   before it (rows.sh); rows whose files did not come back from the printed lines (stdout.txt);
+   then the default's spread and the flat layout against the default rows of its own call;
 2. XLA's autotuner log of call 3 (``--xla_gpu_dump_autotune_logs_to``): the fusions it timed, the
    candidates per backend, and for the GEMM fusions how far the best single Triton config is from
    each fusion's own best.
@@ -23,16 +25,58 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_HEAD = "--xla_gpu_command_buffer"  # the GPU default's first flag (gpim_jax.xla_flags)
 
 
+_PRINTED = re.compile(r"^(\d+)_(\w+) rc=0 .*?(?:cpu probe ([\d.]+) s)?:\s+\|? ?2048 \| (gpim_\w+) \| (\d+) \| ([\d.]+) \| ([\d.]+)")
+
+
 def rows():
+    """Every row: from its JSON where the call brought it back, else from the call's printed line
+    (``stdout.txt``: total compile, call and env steps/s only). ``setting``: the tag's letters
+    (A default, L flat layout, G GEMM rewrite threshold, D A with the autotune dumps, B autotune
+    backends; next_gpu.sh)."""
     out = []
-    for path in sorted(glob.glob(os.path.join(HERE, "call*", "*.json"))):
-        d = json.load(open(path))
-        extra = d["device"]["xla_flags"].split(DEFAULT_HEAD)[0].strip()
-        for name, r in d["rows"].items():
-            out.append({"file": os.path.relpath(path, HERE), "row": name, "lower_s": r["lower_s"],
-                        "xla_s": r["compile_s"], "total_s": r["compile_total_s"],
-                        "call_s": r["steady_call_s"], "env_steps_per_s": r["env_steps_per_s"],
-                        "extra_flags": extra, "gpu": d["device"]["device_kind"]})
+    for call_dir in sorted(glob.glob(os.path.join(HERE, "call*"))):
+        call = os.path.basename(call_dir)
+        printed = {}
+        if os.path.exists(os.path.join(call_dir, "stdout.txt")):
+            for line in open(os.path.join(call_dir, "stdout.txt")):
+                m = _PRINTED.match(line)
+                if m:
+                    printed[f"{m.group(1)}_{m.group(2)}"] = m.groups()
+        tags = sorted({os.path.basename(f)[:-5] for f in glob.glob(os.path.join(call_dir, "*.json"))} | set(printed),
+                      key=lambda t: int(t.split("_")[0]))
+        for tag in tags:
+            probe = float(printed[tag][2]) if tag in printed and printed[tag][2] else None
+            r = {"call": call, "tag": tag, "setting": tag.split("_", 1)[1], "probe_s": probe}
+            path = os.path.join(call_dir, tag + ".json")
+            if os.path.exists(path):
+                d = json.load(open(path))
+                (name, row), = d["rows"].items()
+                r.update(row=name, lower_s=row["lower_s"], xla_s=row["compile_s"], total_s=row["compile_total_s"],
+                         call_s=row["steady_call_s"], env_steps_per_s=row["env_steps_per_s"],
+                         extra_flags=d["device"]["xla_flags"].split(DEFAULT_HEAD)[0].strip())
+            else:
+                _, _, _, name, sps, total, call_s = printed[tag]
+                r.update(row=name, lower_s=None, xla_s=None, total_s=float(total), call_s=float(call_s),
+                         env_steps_per_s=float(sps), extra_flags="(printed line only)")
+            out.append(r)
+    return out
+
+
+def comparisons(rs) -> dict:
+    """The default's cold compiles (A rows), and each L row against the A rows of its own call."""
+    a = [r["total_s"] for r in rs if r["setting"] == "A"]
+    out = {"A_total_s": {"n": len(a), "min": round(min(a), 1), "max": round(max(a), 1), "mean": round(sum(a) / len(a), 1)},
+           "A_xla_per_lower": [round(r["xla_s"] / r["lower_s"], 2) for r in rs if r["setting"] == "A" and r["lower_s"]],
+           "L_against_same_call_A": []}
+    for r in rs:
+        if r["setting"] not in ("L", "GL"):
+            continue
+        same = [x for x in rs if x["call"] == r["call"] and x["setting"] == "A"]
+        low = [x["lower_s"] for x in same if x["lower_s"]]
+        mean_call = sum(x["call_s"] for x in same) / len(same)
+        out["L_against_same_call_A"].append({
+            "row": f"{r['call']}/{r['tag']}", "lower_s": round(r["lower_s"], 1), "A_lower_s": [round(x, 1) for x in low],
+            "call_longer_than_A_mean_pct": round(100 * (r["call_s"] / mean_call - 1), 1)})
     return out
 
 
@@ -71,11 +115,17 @@ def autotune_census(log_text: str) -> dict:
 
 
 def main():
-    print("| file | row | added XLA_FLAGS | cold compile s (lower + XLA) | XLA s / lower s | steady call s | env steps/s |")
-    print("|---|---|---|---:|---:|---:|---:|")
-    for r in rows():
-        print(f"| {r['file']} | {r['row']} | {r['extra_flags'] or '—'} | {r['total_s']:.1f} ({r['lower_s']:.1f} + "
-              f"{r['xla_s']:.1f}) | {r['xla_s'] / r['lower_s']:.2f} | {r['call_s']:.3f} | {r['env_steps_per_s']:,.0f} |")
+    rs = rows()
+    print("| call / row | setting | added XLA_FLAGS | probe s | cold compile s (lower + XLA) | XLA s / lower s | steady call s | env steps/s |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    for r in rs:
+        split = f" ({r['lower_s']:.1f} + {r['xla_s']:.1f})" if r["lower_s"] else ""
+        ratio = f"{r['xla_s'] / r['lower_s']:.2f}" if r["lower_s"] else "—"
+        probe = f"{r['probe_s']:.3f}" if r["probe_s"] else "—"
+        print(f"| {r['call']}/{r['tag']} | {r['setting']} | {r['extra_flags'] or '—'} | {probe} | {r['total_s']:.1f}{split} | "
+              f"{ratio} | {r['call_s']:.3f} | {r['env_steps_per_s']:,.0f} |")
+    for k, v in comparisons(rs).items():
+        print(k, json.dumps(v))
     log = os.path.join(HERE, "call3_dump", "gemm_logs.txt.gz")
     with gzip.open(log, "rt") as f:
         census = autotune_census(f.read())
