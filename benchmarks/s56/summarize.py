@@ -107,7 +107,10 @@ def autotune_census(log_text: str) -> dict:
         on = [g for g in gemms if cfg in g]
         single.append({"config (m, n, k, stages, warps)": "/".join(cfg), "fusions": n,
                        "time / best": round(sum(g[cfg] for g in on) / sum(min(g.values()) for g in on), 3)})
+    best_us = sorted(round(min(g.values()) / 1000, 1) for g in gemms)
     return {"modules": log_text.count("codegen_options_fingerprint"), "fusions_timed": len(profs),
+            "gemm_best_triton_us": {"min": best_us[0], "p10": best_us[len(best_us) // 10],
+                                    "p90": best_us[(9 * len(best_us)) // 10], "max": best_us[-1]},
             "fusion_names": dict(kinds.most_common(6)), "candidates_by_backend": dict(backends),
             "gemm_fusions_with_triton_candidates": len(gemms),
             "gemm_fusions_by_triton_candidates": {str(k): v for k, v in sorted(collections.Counter(len(g) for g in gemms).items())},
