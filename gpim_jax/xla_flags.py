@@ -31,6 +31,11 @@ It left the train call 30% smaller (24,454 → 17,093 operations, ``python -m be
 26% since the draws of ``GPIM.learn`` were merged, 22,591 → 16,781) and its cold compile
 5.2 s shorter at N = 2048, but the call took 54% longer (35% fewer env steps/s) and needed 2,286 MiB
 instead of 852 (session 55, one H200, ``PART=tf bash benchmarks/s55/next_gpu.sh``).
+Nor JAX's RngBitGenerator PRNGs (``JAX_DEFAULT_PRNG_IMPL``, not an XLA flag): ``unsafe_rbg`` took
+the train call to 14,578 operations from 19,748, but compiled no faster (26.7 / 27.9 s against
+24.5 / 28.4 s at N = 2048) and ran 37-38% slower; ``rbg`` stayed inside the default's spread in
+its one row (session 57, one H100, ``PART=screen bash benchmarks/s57/next_gpu.sh``). Under
+``vmap`` both draw every member's bits from the first member's key.
 Nor ``--xla_gpu_gemm_rewrite_size_threshold=1000`` (MJX's small batched products as elemental dots)
 or ``--xla_gpu_experimental_autotune_backends=TRITON,BLOCK_LEVEL_EMITTER,NATIVE_EMITTER`` (no
 cuBLASLt candidates, which won none of the 48 GEMM fusions in XLA's autotune log). Neither compiled
