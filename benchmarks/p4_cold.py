@@ -83,9 +83,12 @@ def summarize(records: Sequence[dict]) -> dict:
 
 
 def run_rows(envs: Sequence[int], modes: Sequence[str], repeat: int, extra: Sequence[str] = (),
-             runner: Callable[[list, str], dict] = None, probe: Callable[[], float] = cpu_probe,
-             log: Callable[[str], None] = print) -> dict:
-    """Every (repeat, N, goal mode) row in its own process (``runner(cmd, out_path) -> JSON``)."""
+             runner: Callable[[list, str], dict] = None, probe: Optional[Callable[[], float]] = None,
+             log: Callable[[str], None] = print, on_row: Optional[Callable[[dict], None]] = None) -> dict:
+    """Every (repeat, N, goal mode) row in its own process (``runner(cmd, out_path) -> JSON``);
+    ``on_row(summary so far)`` after each (the CLI rewrites its JSON there, so a killed run keeps
+    the rows it measured)."""
+    probe = probe or cpu_probe
     records = []
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeat):
@@ -96,6 +99,8 @@ def run_rows(envs: Sequence[int], modes: Sequence[str], repeat: int, extra: Sequ
                     rec = row_record(runner(row_command(n, mode, out, extra), out), n, mode, rep, probe_s)
                     records.append(rec)
                     log(format_row(rec))
+                    if on_row is not None:
+                        on_row(summarize(records))
     return summarize(records)
 
 
@@ -160,16 +165,20 @@ def main(argv: Optional[Sequence[str]] = None) -> dict:
     a = parse_args(argv)
     print("| repeat | N | goal mode | probe s | cold compile s (lower + XLA) | steady call s | env steps/s |")
     print("|---:|---:|---|---:|---:|---:|---:|", flush=True)
+    command = "python -m benchmarks.p4_cold " + " ".join(sys.argv[1:] if argv is None else argv)
+
+    def write(summary):
+        if a.out:
+            with open(a.out, "w") as f:
+                json.dump({"command": command, **summary}, f, indent=2)
+
     summary = run_rows(a.envs, a.goal_modes, a.repeat, a.extra,
                        runner=lambda cmd, out: run_child(cmd, out, a.row_timeout_s),
-                       log=lambda m: print(m, flush=True))
-    summary["command"] = "python -m benchmarks.p4_cold " + " ".join(sys.argv[1:] if argv is None else argv)
+                       log=lambda m: print(m, flush=True), on_row=write)
     print(format_summary(summary))
     if a.out:
-        with open(a.out, "w") as f:
-            json.dump(summary, f, indent=2)
         print(f"JSON: {a.out}")
-    return summary
+    return {"command": command, **summary}
 
 
 if __name__ == "__main__":

@@ -40,7 +40,11 @@ def test_p4_is_the_worst_cold_row_and_fails_above_30_s():
     times = {(128, "state"): 24.8, (128, "image"): 34.1, (1024, "state"): 28.0, (1024, "image"): 29.9}
     runner, calls = _fake_results(times)
     probes = iter([0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2])
-    s = p4_cold.run_rows((128, 1024), ("state", "image"), 2, runner=runner, probe=lambda: next(probes), log=lambda m: None)
+    seen = []  # the summary after each row (what the CLI writes to its JSON)
+    s = p4_cold.run_rows((128, 1024), ("state", "image"), 2, runner=runner, probe=lambda: next(probes), log=lambda m: None,
+                         on_row=seen.append)
+    assert [x["rows_ok"] for x in seen] == list(range(1, 9)) and seen[-1] == s
+    assert seen[0]["P4"] == 24.8 and seen[1]["P4"] == 34.1
     # every (repeat, N, mode) row in its own run, in order, each with its own output file
     assert [(n, m) for n, m, _ in calls] == [(128, "state"), (128, "image"), (1024, "state"), (1024, "image")] * 2
     assert len({o for _, _, o in calls}) == 8
@@ -91,3 +95,24 @@ def test_args_after_the_separator_go_to_every_row():
     a = p4_cold.parse_args(["--envs", "128,2048", "--goal-modes", "state_flat", "--", "--xla-defaults"])
     assert a.envs == (128, 2048) and a.goal_modes == ("state_flat",) and a.extra == ["--xla-defaults"]
     assert json.loads(json.dumps(p4_cold.summarize([])))["rows_ok"] == 0
+
+
+def test_main_writes_the_json_after_every_row(tmp_path, monkeypatch, capsys):
+    runner, calls = _fake_results({(8, "state"): 21.0, (8, "image"): 31.0})
+    out = tmp_path / "p4.json"
+    written = []
+
+    def child(cmd, path, timeout_s):
+        if out.exists():
+            written.append(json.loads(out.read_text())["rows_ok"])
+        return runner(cmd, path)
+
+    monkeypatch.setattr(p4_cold, "run_child", child)
+    monkeypatch.setattr(p4_cold, "cpu_probe", lambda: 0.5)
+    s = p4_cold.main(["--envs", "8", "--out", str(out), "--", "--xla-defaults"])
+    assert written == [1]  # the first row's figures were on disk before the second row ran
+    assert [r["probe_s"] for r in s["rows"]] == [0.5, 0.5]
+    on_disk = json.loads(out.read_text())
+    assert on_disk["P4"] == s["P4"] == 31.0 and on_disk["P4_pass"] is False
+    assert on_disk["command"].endswith("-- --xla-defaults") and all(c[2] != str(out) for c in calls)
+    assert "FAIL" in capsys.readouterr().out

@@ -8,6 +8,7 @@
 #   R  JAX_DEFAULT_PRNG_IMPL=rbg: draws as RngBitGenerator, splits and fold_in still threefry
 #      (17,258 ops, 2,506 threefry's)
 #   UL U + lockstep_layout "flat" (goal mode state_flat)
+# PART=p4ab: see below (prepared, not run).
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
 . benchmarks/s56/rows.sh; export s
@@ -22,6 +23,11 @@ case ${PART:-screen} in
       row 5_U state 2048 JAX_DEFAULT_PRNG_IMPL=unsafe_rbg
       row 6_UL state_flat 2048 JAX_DEFAULT_PRNG_IMPL=unsafe_rbg' )
     tar czf $OUT/screen.tgz -C $OUT $(cd $OUT && ls *.json *.txt) && (cd $OUT && rm -f *.json *.txt);;
+  p4ab)  # prepared for the next session (not run in session 57): the default (state) against the
+          # flat layout (state_flat) at 2048, alternating, each row cold in its own process with a
+          # CPU probe before it (python -m benchmarks.p4_cold), ~70 s a row on an H100
+    timeout 540 python3 -m benchmarks.p4_cold --envs 2048 --goal-modes state,state_flat --repeat 3 \
+      --out $OUT/p4ab.json -- --xla-defaults;;
   *) echo "unknown PART ${PART}";;
 esac
 echo "total $(( $(date +%s)-s )) s"
