@@ -44,15 +44,20 @@ def row_command(n: int, mode: str, out: str, extra: Sequence[str] = ()) -> list:
 
 
 def run_child(cmd: Sequence[str], out: str, timeout_s: float) -> dict:
-    """Run one row's process; its JSON, or ``{"error": ...}`` if it failed or wrote none."""
+    """Run one row's process; its JSON (benchmarks.gpu writes it after each measurement, so a row
+    that finished before a timeout still counts), or ``{"error": ...}`` if there is none."""
     try:
         p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=timeout_s)
+        why = f"rc {p.returncode}, no JSON: {p.stdout.strip().splitlines()[-1:] or ''}"
     except subprocess.TimeoutExpired:
-        return {"error": f"timed out after {timeout_s:.0f} s"}
-    if os.path.exists(out):
+        why = f"timed out after {timeout_s:.0f} s"
+    try:
         with open(out) as f:
             return json.load(f)
-    return {"error": f"rc {p.returncode}, no JSON: {p.stdout.strip().splitlines()[-1:] or ''}"}
+    except FileNotFoundError:
+        return {"error": why}
+    except ValueError as e:
+        return {"error": f"{why.split(',')[0]}, unreadable JSON ({e})"}
 
 
 def row_record(result: dict, n: int, mode: str, rep: int, probe_s: float) -> dict:

@@ -75,6 +75,12 @@ def test_run_child_reads_its_json_and_reports_a_missing_one_or_a_timeout(tmp_pat
     slow = p4_cold.run_child([sys.executable, "-c", "import time; time.sleep(30)"], str(tmp_path / "s.json"), 0.5)
     assert slow["error"].startswith("timed out")
     assert p4_cold.row_record(missing, 4, "state", 0, 0.5)["error"].startswith("rc 3")
+    late = str(tmp_path / "late.json")  # the row's JSON written, then the process hangs past the limit
+    hang = f"import json, time; json.dump({{'rows': {{'x': 1}}}}, open({late!r}, 'w')); time.sleep(30)"
+    assert p4_cold.run_child([sys.executable, "-c", hang], late, 2.0) == {"rows": {"x": 1}}
+    bad = str(tmp_path / "bad.json")
+    torn = p4_cold.run_child([sys.executable, "-c", f"open({bad!r}, 'w').write('{{\"rows\": ')"], bad, 60)
+    assert "unreadable JSON" in torn["error"]
 
 
 @pytest.mark.parametrize("argv, msg", [
