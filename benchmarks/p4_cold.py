@@ -87,8 +87,8 @@ def summarize(records: Sequence[dict]) -> dict:
     return out
 
 
-def run_rows(envs: Sequence[int], modes: Sequence[str], repeat: int, extra: Sequence[str] = (),
-             runner: Callable[[list, str], dict] = None, probe: Optional[Callable[[], float]] = None,
+def run_rows(envs: Sequence[int], modes: Sequence[str], repeat: int, extra: Sequence[str] = (), *,
+             runner: Callable[[list, str], dict], probe: Optional[Callable[[], float]] = None,
              log: Callable[[str], None] = print, on_row: Optional[Callable[[dict], None]] = None) -> dict:
     """Every (repeat, N, goal mode) row in its own process (``runner(cmd, out_path) -> JSON``);
     ``on_row(summary so far)`` after each (the CLI rewrites its JSON there, so a killed run keeps
@@ -144,7 +144,8 @@ def parse_args(argv: Optional[Sequence[str]] = None):
     if "--" in argv:
         i = argv.index("--")
         argv, extra = argv[:i], argv[i + 1:]
-    p = argparse.ArgumentParser(prog="python -m benchmarks.p4_cold", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m benchmarks.p4_cold", description=__doc__.split("\n\n")[0],
+                                epilog="Arguments after -- go to every benchmarks.gpu row, e.g. -- --xla-defaults.")
     p.add_argument("--envs", type=_positive_ints, default=(128, 1024, 2048), help="envs per policy, comma-separated")
     p.add_argument("--goal-modes", type=lambda t: tuple(x for x in t.split(",") if x.strip()), default=("state", "image"))
     p.add_argument("--repeat", type=int, default=1, help="rounds over every row")
@@ -160,7 +161,8 @@ def parse_args(argv: Optional[Sequence[str]] = None):
         p.error(f"--repeat must be >= 1, got {a.repeat}")
     if a.row_timeout_s <= 0:
         p.error(f"--row-timeout-s must be > 0, got {a.row_timeout_s}")
-    if "--out" in extra or "--envs" in extra or "--goal-modes" in extra or "--parts" in extra:
+    own = ("--out", "--envs", "--goal-modes", "--parts")
+    if any(arg.split("=", 1)[0] in own for arg in extra):
         p.error("the args after -- must not set --out, --envs, --goal-modes or --parts (this command sets them per row)")
     a.extra = extra
     return a

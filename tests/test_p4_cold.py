@@ -89,6 +89,7 @@ def test_run_child_reads_its_json_and_reports_a_missing_one_or_a_timeout(tmp_pat
     (["--goal-modes", "pixels"], "unknown goal mode pixels"),
     (["--repeat", "0"], "--repeat must be >= 1"),
     (["--", "--out", "x.json"], "must not set --out"),
+    (["--", "--xla-defaults", "--envs=16"], "must not set --out"),
 ])
 def test_bad_input_is_one_line_error_before_any_run(argv, msg, capsys):
     with pytest.raises(SystemExit):
