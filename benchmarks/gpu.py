@@ -110,6 +110,7 @@ class Settings:
     small: bool = False
     seed: int = 0
     gpim_env_kwargs: str = "{}"  # JSON keyword arguments of GPIM's env, e.g. '{"template_reset": false}'
+    split_call: bool = False  # GPIM's train call as two programs compiled at once (gpim_jax/split_call.py)
     out: str = "benchmarks/results.json"
 
     @staticmethod
@@ -404,14 +405,27 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
     gpim = GPIM(config, env)
     state = init_state(config, env)
     jax.block_until_ready(state)
-    call = make_train_call(config, env, num_steps=1)
-    t = _now()
-    lowered = call.lower(state)
-    lower_s = _now() - t
-    t = _now()
-    compiled = lowered.compile()
-    compile_s = _now() - t
-    mem = compiled_memory(compiled)
+    split_timings = None
+    if s.split_call:  # Steps I-II and Step III as two programs, compiled at the same time
+        from gpim_jax.split_call import SplitTrainCall
+
+        split = SplitTrainCall(config, env, num_steps=1, gpim=gpim)
+        compiled = split.compile(state)
+        split_timings = split.timings
+        lower_s, compile_s = split_timings["lower_s"], split_timings["compile_s"]
+        mems = [compiled_memory(c) for c in (compiled.rollout_compiled, compiled.learn_compiled)]
+        mem = {"rollout": mems[0], "learn": mems[1]}  # run one after the other: the larger one's need
+        if all(m and "total_bytes" in m for m in mems):
+            mem["total_bytes"] = max(m["total_bytes"] for m in mems)
+    else:
+        call = make_train_call(config, env, num_steps=1)
+        t = _now()
+        lowered = call.lower(state)
+        lower_s = _now() - t
+        t = _now()
+        compiled = lowered.compile()
+        compile_s = _now() - t
+        mem = compiled_memory(compiled)
     steps0 = int(state.env_steps)
     times = []
     metrics = None
@@ -442,6 +456,7 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
         "env_steps_per_train_step": per_call, "calls": len(times), "env_steps_counted": env_steps,
         "env_steps_expected": per_call * len(times),
         "lower_s": lower_s, "compile_s": compile_s, "compile_total_s": lower_s + compile_s,
+        "split_call": bool(s.split_call), "split_timings": split_timings,
         "call_s": times, "steady_call_s": steady_t, "steady_from": steady_from,
         "env_steps_per_s": per_call / steady_t,
         "sac_updates_per_s_per_policy": updates_per_step / steady_t,

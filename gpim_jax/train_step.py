@@ -820,7 +820,12 @@ class GPIM:
         upd_m = jax.tree_util.tree_unflatten(tree, [packed[:, i].astype(d) for i, d in enumerate(dtypes)])
         return mu, theta, disc, upd_m
 
-    def train_step(self, state: GPIMState):
+    def rollout_phase(self, state: GPIMState):
+        """Steps I and II of one train step and the buffer inserts: ω ~ p(ω), π_μ's rollouts,
+        the goals rendered from them, π_θ's rollouts towards them, both rollouts into their
+        replay buffers. Pure. Returns ``(state, rollout)``: ``state`` with the new buffers and
+        key (its learners and counters untouched) and ``rollout``, what Step III and the metrics
+        read of the rollouts (:meth:`learn_phase`). ``train_step`` is ``learn_phase`` after it."""
         cfg = self.config
         key, k_skill, k_mu, k_theta, k_upd = jax.random.split(state.key, 5)
         k_hold = jax.random.fold_in(k_theta, 1)
@@ -844,39 +849,55 @@ class GPIM:
         theta_buffer = buffer_add(state.theta_buffer,
                                   self.theta_items(theta_traj, theta_skill, theta_views, goal_obs,
                                                    jax.random.fold_in(k_theta, 2)))
+        rollout = {
+            "skill": skill, "theta_skill": theta_skill, "theta_views": theta_views, "k_upd": k_upd,
+            "mu_next_view": mu_traj.next_view, "theta_next_view": theta_traj.next_view,
+            "delta_r": self.goal_distance(theta_traj, theta_views).mean(),
+        }
+        state = state.replace(mu_buffer=mu_buffer, theta_buffer=theta_buffer, key=key,
+                              pending_goal_views=pending[0], pending_skill=pending[1])
+        return state, rollout
 
+    def learn_phase(self, state: GPIMState, rollout: dict):
+        """Step III of one train step, after :meth:`rollout_phase`: q_φ, π_μ and π_θ learn from
+        their replay buffers; then the step's metrics and counters. Pure. Returns ``(state,
+        metrics)``."""
+        cfg = self.config
+        skill, theta_skill, theta_views = rollout["skill"], rollout["theta_skill"], rollout["theta_views"]
         # Step III: q_φ, π_μ and π_θ learn from their replay buffers
-        mu, theta, disc, upd_m = self.learn(state.mu, state.theta, state.disc, mu_buffer, theta_buffer,
-                                            state.env_steps, k_upd)
+        mu, theta, disc, upd_m = self.learn(state.mu, state.theta, state.disc, state.mu_buffer, state.theta_buffer,
+                                            state.env_steps, rollout["k_upd"])
         metrics = jax.tree_util.tree_map(jnp.mean, upd_m)
-        metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(mu_traj.next_view),
+        metrics["mu/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(rollout["mu_next_view"]),
                                                         self.per_step(skill),
                                                         goalless_on=self.goalless_on(state.env_steps, skill)).mean()
         theta_on = self.goalless_on(state.env_steps, theta_skill)
+        theta_next_view = self.disc_view(rollout["theta_next_view"])
         if cfg.theta_reward == "posterior":
             metrics["theta/rollout_reward"] = self.disc.posterior_reward(  # final goals: [B] broadcast over T
-                disc.params, self.disc_view(theta_traj.next_view), self.goal_disc_view(theta_views), theta_on).mean()
+                disc.params, theta_next_view, self.goal_disc_view(theta_views), theta_on).mean()
         else:
-            metrics["theta/rollout_reward"] = self.disc.reward(disc.params, self.disc_view(theta_traj.next_view),
+            metrics["theta/rollout_reward"] = self.disc.reward(disc.params, theta_next_view,
                                                                self.per_step(theta_skill), goalless_on=theta_on).mean()
-        metrics["delta_r"] = self.goal_distance(theta_traj, theta_views).mean()
+        metrics["delta_r"] = rollout["delta_r"]
         if cfg.disc.ensemble > 1:
             metrics["disc_disagreement"] = self.disc.disagreement(
-                disc.params, self.disc_view(mu_traj.next_view)).mean()
+                disc.params, self.disc_view(rollout["mu_next_view"])).mean()
 
-        new_state = GPIMState(
+        new_state = state.replace(
             mu=mu,
             theta=theta,
             disc=disc,
-            mu_buffer=mu_buffer,
-            theta_buffer=theta_buffer,
-            key=key,
             train_steps=state.train_steps + 1,
             env_steps=state.env_steps + cfg.env_steps_per_train_step(self.T),
-            pending_goal_views=pending[0],
-            pending_skill=pending[1],
         )
         return new_state, metrics
+
+    def train_step(self, state: GPIMState):
+        """Algorithm 1, one iteration: Steps I and II (:meth:`rollout_phase`), then Step III
+        (:meth:`learn_phase`). Pure. Returns ``(state, metrics)``."""
+        state, rollout = self.rollout_phase(state)
+        return self.learn_phase(state, rollout)
 
 
 def next_goal_views(goal_views):

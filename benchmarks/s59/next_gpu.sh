@@ -1,0 +1,44 @@
+# Issue 5, session 59's GPU calls (carry [".whl"]): P4 with the split train call
+# (gpim_jax/split_call.py: Steps I-II and Step III as two programs, the second compiled on its own
+# thread while the first is lowered and compiled), against the one-program call, each row alone in
+# its own process (a cold compile), a CPU probe before it, under --xla-defaults, XLA's compile
+# timers on (TF_CPP_VMODULE=gpu_compiler=1: RunHloPasses / RunBackend per program).
+#   M  the one-program train call (make_train_call), the GPU default
+#   S  M's step as two programs (benchmarks.gpu --split-call)
+# PART=screen (~520 s): M S S M at 2048 state, then S M at 128 image (s57's slowest row)
+# PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, split
+# PART=p1     P1-P3 at 2048 with the split call (benchmarks.gpu, one process)
+. benchmarks/device_setup.sh
+grep -m1 "model name" /proc/cpuinfo
+. benchmarks/s56/rows.sh; export s
+srow() {  # srow TAG MODE N [benchmarks.gpu args...]: one GPIM row alone in its own process
+  local tag=$1 mode=$2 n=$3; shift 3
+  local probe; probe=$(cpu_probe)
+  timeout 130 python3 -m benchmarks.gpu --xla-defaults --envs $n --goal-modes $mode --parts gpim \
+    --gpim-calls 2 --time-budget-s 100 --out $OUT/${tag}.json "$@" > $OUT/${tag}.txt 2>&1
+  echo "$tag rc=$? $(( $(date +%s)-s )) s, $probe: $(grep -E "^\| $n \| gpim_" $OUT/${tag}.txt | cut -d'|' -f2-6)"
+  grep -E "(RunHloPasses|RunBackend) for jit_" $OUT/${tag}.txt | sed 's/^.*GpuCompiler::/  /; s/(cumulative.*//'
+}
+pack() {  # every row's log as its last 25 lines + the gzipped log, and all files in one $OUT/$1.tgz
+  for f in $OUT/*.txt; do tail -n 25 $f > ${f%.txt}.tail; gzip -f $f; done
+  tar czf $OUT/$1.tgz -C $OUT $(cd $OUT && ls *.json *.tail *.txt.gz) && (cd $OUT && rm -f *.json *.tail *.txt.gz)
+}
+export TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1
+case ${PART:-screen} in
+  screen)
+    ( timeout 540 bash -c ". benchmarks/s56/rows.sh; $(declare -f srow)
+      srow 1_M state 2048; srow 2_S state 2048 --split-call; srow 3_S state 2048 --split-call
+      srow 4_M state 2048; srow 5_S image 128 --split-call; srow 6_M image 128" )
+    pack screen;;
+  grid)
+    unset TF_CPP_VMODULE
+    timeout 560 python3 -m benchmarks.p4_cold --envs 128,1024,2048 --goal-modes state,image \
+      --out $OUT/p4_grid.json --row-timeout-s 150 -- --xla-defaults --time-budget-s 100 --split-call;;
+  p1)
+    unset TF_CPP_VMODULE
+    timeout 560 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --split-call --goal-modes state,image \
+      --time-budget-s 480 --out $OUT/p1_2048.json > $OUT/p1_2048.txt 2>&1
+    grep -E "^\| |P[1-4]" $OUT/p1_2048.txt; pack p1;;
+  *) echo "unknown PART ${PART}";;
+esac
+echo "total $(( $(date +%s)-s )) s"

@@ -1,0 +1,119 @@
+"""The train call as two executables, Steps I–II and Step III, compiled at the same time.
+
+One XLA program is compiled on one thread, so the one-program train call (``make_train_call``)
+compiles in the sum of its parts' times while the other cores of the host wait. Here one train
+step is two jitted, state-donating programs: :meth:`GPIM.rollout_phase` (ω ~ p(ω), π_μ's and
+π_θ's rollouts, the render, the buffer inserts) and :meth:`GPIM.learn_phase` (the update loop,
+the metrics, the counters). ``train_step`` is the second after the first, so a call computes
+what ``make_train_call``'s does, step for step (``tests/test_split_call.py``).
+
+:meth:`SplitTrainCall.compile` compiles the update loop on a second thread while the main thread
+lowers and compiles the rollout: JAX releases Python's lock while XLA compiles, and the two
+programs share nothing, so the compile takes about the longer of the two instead of their sum.
+A call of ``steps`` train steps dispatches the two programs once per step (no host sync between
+them: each returns device arrays the next one takes).
+
+Not with data parallelism (``config.data_parallel``): its one SPMD program is
+``make_train_call``'s.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable, Optional
+
+import jax
+import jax.numpy as jnp
+
+from envs.base import GoalEnv
+from gpim_jax.config import ConfigError, GPIMConfig
+
+
+def _mean_over_steps(metrics: list) -> dict:
+    return jax.tree_util.tree_map(lambda *m: jnp.mean(jnp.stack(m), 0), *metrics)
+
+
+class SplitTrainCall:
+    """``call(state) -> (state, metrics)``, as ``make_train_call``'s, from two programs per step.
+
+    Called as it is, JAX compiles each program at its first dispatch, one after the other.
+    :meth:`compile` compiles both ahead of time at once and returns the ready call."""
+
+    def __init__(self, config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None, gpim=None):
+        from gpim_jax.train_step import GPIM
+
+        self.steps = config.steps_per_call if num_steps is None else num_steps
+        if self.steps < 1:
+            raise ConfigError(f"a train call needs at least 1 train step, got {self.steps}")
+        self.gpim = GPIM(config, env) if gpim is None else gpim
+        if self.gpim.mesh is not None:
+            raise ConfigError("the split train call runs on one device; with data_parallel use make_train_call")
+        self.rollout = jax.jit(self.gpim.rollout_phase, donate_argnums=0)
+        self.learn = jax.jit(self.gpim.learn_phase, donate_argnums=0)
+        self.mean = jax.jit(_mean_over_steps)
+        self.timings: dict = {}
+
+    def _run(self, rollout: Callable, learn: Callable, state):
+        metrics = []
+        for _ in range(self.steps):
+            state, r = rollout(state)
+            state, m = learn(state, r)
+            metrics.append(m)
+        return state, (metrics[0] if self.steps == 1 else self.mean(metrics))
+
+    def __call__(self, state):
+        return self._run(self.rollout, self.learn, state)
+
+    def compile(self, state: Any) -> "CompiledSplitCall":
+        """Both programs compiled ahead of time for states shaped like ``state`` (arrays or
+        ``jax.ShapeDtypeStruct``s), the update loop's XLA compile on a second thread while this
+        one lowers and compiles the rollout. ``self.timings`` gets the parts' seconds (``lower_s``:
+        this thread's tracing and lowering; ``compile_s``: from then to both compiled; each
+        program's own ``*_xla_s``)."""
+        t0 = time.perf_counter()
+        traced_rollout = self.rollout.trace(state)
+        state_shape, rollout_shape = traced_rollout.out_info
+        lowered_learn = self.learn.trace(state_shape, rollout_shape).lower()
+        done: dict = {}
+
+        def compile_learn():
+            t = time.perf_counter()
+            try:
+                done["learn"] = lowered_learn.compile()
+            except BaseException as e:  # re-raised on the main thread
+                done["error"] = e
+            done["learn_xla_s"] = time.perf_counter() - t
+
+        worker = threading.Thread(target=compile_learn, name="gpim-compile-learn", daemon=True)
+        worker.start()
+        lowered_rollout = traced_rollout.lower()
+        t_lowered = time.perf_counter()
+        compiled_rollout = lowered_rollout.compile()
+        rollout_xla_s = time.perf_counter() - t_lowered
+        worker.join()
+        if "error" in done:
+            raise done["error"]
+        t1 = time.perf_counter()
+        self.timings = {"lower_s": t_lowered - t0, "compile_s": t1 - t_lowered, "total_s": t1 - t0,
+                        "rollout_xla_s": rollout_xla_s, "learn_xla_s": done["learn_xla_s"]}
+        return CompiledSplitCall(self, compiled_rollout, done["learn"])
+
+
+class CompiledSplitCall:
+    """A :class:`SplitTrainCall` with both programs compiled (:meth:`SplitTrainCall.compile`)."""
+
+    def __init__(self, split: SplitTrainCall, rollout, learn):
+        self.split, self.rollout_compiled, self.learn_compiled = split, rollout, learn
+
+    def __call__(self, state):
+        return self.split._run(self.rollout_compiled, self.learn_compiled, state)
+
+    def memory_analyses(self) -> tuple:
+        return self.rollout_compiled.memory_analysis(), self.learn_compiled.memory_analysis()
+
+
+def make_split_train_call(config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None) -> SplitTrainCall:
+    """The train call of ``num_steps`` train steps (default ``config.steps_per_call``) as two
+    programs per step, Steps I–II and Step III (:class:`SplitTrainCall`)."""
+    return SplitTrainCall(config, env, num_steps)

@@ -1,0 +1,112 @@
+"""gpim_jax.split_call: the train call as two programs per step (Steps I–II, Step III) computes
+what the one-program train call computes, and its two programs compile on two threads."""
+
+import threading
+
+import jax
+import numpy as np
+import pytest
+
+from envs import make_env
+from gpim_jax.config import ConfigError
+from gpim_jax.split_call import SplitTrainCall
+from gpim_jax.train_step import GPIM, init_state, make_train_call
+from tests.conftest import tiny_config
+
+
+def _leaves(tree):
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(tree)]
+
+
+def _assert_trees_close(a, b):
+    ta, tb = jax.tree_util.tree_structure(a), jax.tree_util.tree_structure(b)
+    assert ta == tb
+    for x, y in zip(_leaves(a), _leaves(b)):
+        if np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+        else:
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("env_name,kw", [
+    ("nav2d", {}),  # final-state goals, sequential rollouts, the fused SAC update
+    ("nav2d", {"goal_mode": "trajectory"}),  # trajectory goals: the lockstep rollout
+])
+def test_split_call_computes_the_one_program_call(env_name, kw):
+    env = make_env(env_name)
+    cfg = tiny_config(env=env_name, **kw)
+    gpim = GPIM(cfg, env)
+    step = jax.jit(gpim.train_step)
+    split = SplitTrainCall(cfg, env, gpim=gpim)  # 2 train steps per call (tiny_config's steps_per_call)
+    a, b = init_state(cfg, env), init_state(cfg, env)
+    for _ in range(2):  # two calls: the second one starts from learned parameters and full buffers
+        ms = []
+        for _ in range(2):
+            a, m = step(a)
+            ms.append(m)
+        b, mb = split(b)
+        _assert_trees_close(jax.tree_util.tree_map(lambda *x: np.mean(x, 0), *ms), mb)
+    assert int(a.train_steps) == int(b.train_steps) == 4
+    _assert_trees_close(a, b)
+    # a real check: the learners moved away from their initial values
+    s0 = init_state(cfg, env)
+    assert not np.allclose(_leaves(s0.mu.params)[0], _leaves(b.mu.params)[0])
+    # and one step of each is one step of make_train_call's one program. (Over several steps a scan
+    # of train steps differs from them in float noise, which Adam's normalised step makes lr-sized
+    # for a bias whose gradient is ~0: π_θ's goal encoder's first bias on nav2d.)
+    one = make_train_call(cfg, env, num_steps=1)
+    c, mc = one(init_state(cfg, env))
+    d, md = SplitTrainCall(cfg, env, num_steps=1, gpim=gpim)(init_state(cfg, env))
+    _assert_trees_close(c, d)
+    _assert_trees_close(mc, md)
+
+
+def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs():
+    env = make_env("nav2d")
+    cfg = tiny_config(steps_per_call=1)
+    state = init_state(cfg, env)
+    split = SplitTrainCall(cfg, env)
+    threads = []
+    orig_start = threading.Thread.start
+
+    def spy(self):
+        threads.append(self.name)
+        return orig_start(self)
+
+    threading.Thread.start = spy
+    try:
+        compiled = split.compile(jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state))
+    finally:
+        threading.Thread.start = orig_start
+    assert "gpim-compile-learn" in threads  # Step III's program compiled on its own thread
+    t = split.timings
+    assert t["total_s"] == pytest.approx(t["lower_s"] + t["compile_s"])
+    assert t["rollout_xla_s"] > 0 and t["learn_xla_s"] > 0
+    ref_state, ref_m = make_train_call(cfg, env)(init_state(cfg, env))
+    new_state, m = compiled(state)
+    _assert_trees_close(ref_state, new_state)
+    _assert_trees_close(ref_m, m)
+
+
+def test_the_two_phases_compose_into_the_train_step():
+    env = make_env("nav2d")
+    cfg = tiny_config()
+    gpim = GPIM(cfg, env)
+    state = init_state(cfg, env)
+    mid, rollout = jax.jit(gpim.rollout_phase)(state)
+    # Steps I-II change the buffers and the key, not the learners or the counters
+    _assert_trees_close(mid.mu.params, state.mu.params)
+    assert int(mid.train_steps) == 0 and int(mid.env_steps) == 0
+    assert int(mid.mu_buffer.size) > int(state.mu_buffer.size)
+    assert not np.array_equal(np.asarray(mid.key), np.asarray(state.key))
+    out, m = jax.jit(gpim.learn_phase)(mid, rollout)
+    assert int(out.train_steps) == 1 and int(out.env_steps) == cfg.env_steps_per_train_step(gpim.T)
+    ref, ref_m = jax.jit(gpim.train_step)(init_state(cfg, env))
+    _assert_trees_close(ref, out)
+    _assert_trees_close(ref_m, m)
+
+
+def test_bad_step_count_is_a_config_error():
+    env = make_env("nav2d")
+    with pytest.raises(ConfigError, match="at least 1 train step"):
+        SplitTrainCall(tiny_config(), env, num_steps=0)
