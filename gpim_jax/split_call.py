@@ -7,9 +7,10 @@ step is two jitted, state-donating programs: :meth:`GPIM.rollout_phase` (ω ~ p(
 the metrics, the counters). ``train_step`` is the second after the first, so a call computes
 what ``make_train_call``'s does, step for step (``tests/test_split_call.py``).
 
-:meth:`SplitTrainCall.compile` compiles the update loop on a second thread while the main thread
-lowers and compiles the rollout: JAX releases Python's lock while XLA compiles, and the two
-programs share nothing, so the compile takes about the longer of the two instead of their sum.
+:meth:`SplitTrainCall.compile` compiles the rollout on a second thread as soon as it is lowered,
+while the main thread lowers and compiles the update loop: JAX releases Python's lock while XLA
+compiles, and the two programs share nothing, so the compile takes about the longer of the two
+instead of their sum.
 A call of ``steps`` train steps dispatches the two programs once per step (no host sync between
 them: each returns device arrays the next one takes).
 
@@ -67,37 +68,39 @@ class SplitTrainCall:
 
     def compile(self, state: Any) -> "CompiledSplitCall":
         """Both programs compiled ahead of time for states shaped like ``state`` (arrays or
-        ``jax.ShapeDtypeStruct``s), the update loop's XLA compile on a second thread while this
-        one lowers and compiles the rollout. ``self.timings`` gets the parts' seconds (``lower_s``:
-        this thread's tracing and lowering; ``compile_s``: from then to both compiled; each
-        program's own ``*_xla_s``)."""
+        ``jax.ShapeDtypeStruct``s): the rollout's (the longer XLA compile: the env's step) on a
+        second thread as soon as it is lowered, while this thread traces, lowers and compiles the
+        update loop. ``self.timings`` gets the parts' seconds (``lower_s``: until both are lowered;
+        ``compile_s``: from then until both are compiled; each program's own ``*_xla_s``)."""
         t0 = time.perf_counter()
         traced_rollout = self.rollout.trace(state)
-        state_shape, rollout_shape = traced_rollout.out_info
-        lowered_learn = self.learn.trace(state_shape, rollout_shape).lower()
+        lowered_rollout = traced_rollout.lower()
         done: dict = {}
 
-        def compile_learn():
+        def compile_rollout():
             t = time.perf_counter()
             try:
-                done["learn"] = lowered_learn.compile()
+                done["rollout"] = lowered_rollout.compile()
             except BaseException as e:  # re-raised on the main thread
                 done["error"] = e
-            done["learn_xla_s"] = time.perf_counter() - t
+            done["rollout_xla_s"] = time.perf_counter() - t
 
-        worker = threading.Thread(target=compile_learn, name="gpim-compile-learn", daemon=True)
+        worker = threading.Thread(target=compile_rollout, name="gpim-compile-rollout", daemon=True)
         worker.start()
-        lowered_rollout = traced_rollout.lower()
-        t_lowered = time.perf_counter()
-        compiled_rollout = lowered_rollout.compile()
-        rollout_xla_s = time.perf_counter() - t_lowered
-        worker.join()
+        try:
+            state_shape, rollout_shape = traced_rollout.out_info
+            lowered_learn = self.learn.trace(state_shape, rollout_shape).lower()
+            t_lowered = time.perf_counter()
+            compiled_learn = lowered_learn.compile()
+            learn_xla_s = time.perf_counter() - t_lowered
+        finally:
+            worker.join()
         if "error" in done:
             raise done["error"]
         t1 = time.perf_counter()
         self.timings = {"lower_s": t_lowered - t0, "compile_s": t1 - t_lowered, "total_s": t1 - t0,
-                        "rollout_xla_s": rollout_xla_s, "learn_xla_s": done["learn_xla_s"]}
-        return CompiledSplitCall(self, compiled_rollout, done["learn"])
+                        "rollout_xla_s": done["rollout_xla_s"], "learn_xla_s": learn_xla_s}
+        return CompiledSplitCall(self, done["rollout"], compiled_learn)
 
 
 class CompiledSplitCall:

@@ -78,7 +78,7 @@ def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs():
         compiled = split.compile(jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state))
     finally:
         threading.Thread.start = orig_start
-    assert "gpim-compile-learn" in threads  # Step III's program compiled on its own thread
+    assert "gpim-compile-rollout" in threads  # Steps I-II's program compiled on its own thread
     t = split.timings
     assert t["total_s"] == pytest.approx(t["lower_s"] + t["compile_s"])
     assert t["rollout_xla_s"] > 0 and t["learn_xla_s"] > 0

@@ -6,6 +6,9 @@
 #   M  the one-program train call (make_train_call), the GPU default
 #   S  M's step as two programs (benchmarks.gpu --split-call)
 # PART=screen (~520 s): M S S M at 2048 state, then S M at 128 image (s57's slowest row)
+# PART=screen2 (~520 s): the split call compiling the rollout first (S2), with F
+#   (--xla_gpu_experimental_enable_fusion_autotuner=false: the MJX step's block-level fusions are
+#   not autotuned) and with the flat lockstep layout (state_flat: faster to trace and lower), and M
 # PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, split
 # PART=p1     P1-P3 at 2048 with the split call (benchmarks.gpu, one process)
 . benchmarks/device_setup.sh
@@ -17,7 +20,8 @@ srow() {  # srow TAG MODE N [benchmarks.gpu args...]: one GPIM row alone in its 
   timeout 130 python3 -m benchmarks.gpu --xla-defaults --envs $n --goal-modes $mode --parts gpim \
     --gpim-calls 2 --time-budget-s 100 --out $OUT/${tag}.json "$@" > $OUT/${tag}.txt 2>&1
   echo "$tag rc=$? $(( $(date +%s)-s )) s, $probe: $(grep -E "^\| $n \| gpim_" $OUT/${tag}.txt | cut -d'|' -f2-6)"
-  grep -E "(RunHloPasses|RunBackend) for jit_" $OUT/${tag}.txt | sed 's/^.*GpuCompiler::/  /; s/(cumulative.*//'
+  grep -E "(RunHloPasses|RunBackend) for jit_(call|rollout_phase|learn_phase) " $OUT/${tag}.txt \
+    | sed 's/^.*GpuCompiler::/  /; s/(cumulative.*//'
 }
 pack() {  # every row's log as its last 25 lines + the gzipped log, and all files in one $OUT/$1.tgz
   for f in $OUT/*.txt; do tail -n 25 $f > ${f%.txt}.tail; gzip -f $f; done
@@ -30,6 +34,13 @@ case ${PART:-screen} in
       srow 1_M state 2048; srow 2_S state 2048 --split-call; srow 3_S state 2048 --split-call
       srow 4_M state 2048; srow 5_S image 128 --split-call; srow 6_M image 128" )
     pack screen;;
+  screen2)
+    F=--xla_gpu_experimental_enable_fusion_autotuner=false
+    ( timeout 545 bash -c ". benchmarks/s56/rows.sh; $(declare -f srow)
+      srow 7_S2 state 2048 --split-call; XLA_FLAGS=$F srow 8_S2F state 2048 --split-call
+      srow 9_S2flat state_flat 2048 --split-call; XLA_FLAGS=$F srow 10_S2F state 2048 --split-call
+      srow 11_M state 2048; srow 12_S2 state 2048 --split-call" )
+    pack screen2;;
   grid)
     unset TF_CPP_VMODULE
     timeout 560 python3 -m benchmarks.p4_cold --envs 128,1024,2048 --goal-modes state,image \
