@@ -13,7 +13,7 @@ measures, each after its own compile / warm-up and timed with ``jax.block_until_
   steady env steps/s is taken between the eval after the first epoch and the eval after the last
   one from brax's ``training/walltime`` (which counts only the jitted epochs, not the evals), so
   compilation, prefill and evaluation are excluded. Time to first eval is recorded too.
-* ``gpim_state`` / ``gpim_image``: GPIM's train call (``make_train_call``, one train step per call)
+* ``gpim_state`` / ``gpim_image``: GPIM's train call (one train step per call)
   on the GPIM env (``--gpim-env``, default halfcheetah, its preset) with state goals and with image
   goals (50×50×3 for halfcheetah), each policy at N envs, batch ``--batch-size``, and
   ``updates_per_step = UTD·N·T``, so each policy's UTD (updates per env step of that policy) equals
@@ -21,7 +21,11 @@ measures, each after its own compile / warm-up and timed with ``jax.block_until_
   ``compile`` of the train call (ahead of time, so no step runs); then ``--gpim-calls`` timed calls:
   the first is a warm-up and the steady figure is the mean of the others. If the first call takes
   longer than ``--gpim-max-call-s``, no further call is made and the figure is that first call's
-  (the JSON says so: ``steady_from``). Nothing is extrapolated.
+  (the JSON says so: ``steady_from``). Nothing is extrapolated. By default (since session 59) the
+  train call is the one ``python -m gpim_jax`` runs on a GPU: each train step as two programs,
+  Steps I–II and Step III, compiled at once (``gpim_jax/split_call.py``; compile time = until both
+  are compiled, ``split_timings`` holds the parts); ``--no-split-call`` measures
+  ``make_train_call``'s one program.
 * ``gpim_low_utd`` (P3): GPIM with state goals at the largest N (or ``--p3-envs``) with
   ``--p3-updates`` updates per train step (a low UTD; the value is in the output) against
   ``raw/<GPIM's backend>`` at that N.
@@ -110,7 +114,7 @@ class Settings:
     small: bool = False
     seed: int = 0
     gpim_env_kwargs: str = "{}"  # JSON keyword arguments of GPIM's env, e.g. '{"template_reset": false}'
-    split_call: bool = False  # GPIM's train call as two programs compiled at once (gpim_jax/split_call.py)
+    split_call: bool = True  # GPIM's train call as two programs compiled at once (gpim_jax/split_call.py)
     out: str = "benchmarks/results.json"
 
     @staticmethod

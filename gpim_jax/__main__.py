@@ -7,8 +7,9 @@
 ``train``'s defaults are the preset of the env named by ``--env`` (or, with ``--resume``, the run's
 saved config); every other flag overrides one field. Errors in the input are one line, exit 2.
 With a CUDA build of JAX it adds XLA's GPU settings to ``XLA_FLAGS`` (command buffers as DAGs, a
-shorter GEMM autotuning, no dot merger; gpim_jax/xla_flags.py;
-``GPIM_XLA_DEFAULTS=0`` or your own setting of those flags keeps them off). It keeps compiled
+shorter GEMM autotuning, no dot merger, no fusion autotuner; gpim_jax/xla_flags.py;
+``GPIM_XLA_DEFAULTS=0`` or your own setting of those flags keeps them off), and on a GPU it runs
+each train step as two programs compiled at once (``--split-call``; gpim_jax/split_call.py). It keeps compiled
 programs in JAX's persistent compilation cache (``~/.cache/gpim_jax/jit``; ``GPIM_JIT_CACHE=DIR``
 or ``off``; gpim_jax/jit_cache.py), so a rerun, a resume or another seed of a config does not
 compile again.
@@ -23,7 +24,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Literal, Optional
 
 import tyro
 
@@ -36,6 +37,9 @@ class TrainArgs:
 
     run_dir: Optional[str] = None  # default: runs/<env>-<date>-<time>
     resume: bool = False  # continue the run in --run-dir from its latest checkpoint
+    # each train step as two programs compiled at once (gpim_jax/split_call.py); auto: on a GPU
+    # without data parallelism
+    split_call: Literal["auto", "on", "off"] = "auto"
     config: Annotated[GPIMConfig, tyro.conf.arg(name="")] = GPIMConfig()
 
 
@@ -106,7 +110,8 @@ def _train(argv: list[str]) -> None:
     from gpim_jax.train import train
 
     print(f"compilation cache: {jax.config.jax_compilation_cache_dir or 'off'} (GPIM_JIT_CACHE=DIR or off)", flush=True)
-    summary = train(cfg, out, resume=args.resume)
+    split = {"auto": None, "on": True, "off": False}[args.split_call]
+    summary = train(cfg, out, resume=args.resume, split_call=split)
     print(json.dumps(summary))
     print(f"run directory: {out}")
 

@@ -1,7 +1,9 @@
 """The host-side training loop: a thin Python loop around jitted, scanned train steps.
 
 Host code only logs, evaluates and checkpoints between calls; all learning happens inside
-``make_train_call``'s ``lax.scan`` of ``train_step``.
+``make_train_call``'s ``lax.scan`` of ``train_step`` or, on a GPU, inside the two programs of
+``gpim_jax.split_call`` (Steps I-II and Step III, compiled at once: the first call waits about
+the longer compile instead of their sum), dispatched once per train step.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from envs import env_from_config
 from gpim_jax import checkpoint, parallel
 from gpim_jax.config import GPIMConfig
 from gpim_jax.evaluate import eval_tasks, make_evaluate, make_evaluate_skills
+from gpim_jax.split_call import SplitTrainCall
 from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call
 
 EVAL_KEY_OFFSET = 10_000  # eval goals come from PRNGKey(seed + offset): fixed for a run
@@ -59,9 +62,13 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}" if abs(x) < 1e4 else f"{x:.3e}"
 
 
-def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None) -> dict:
+def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None,
+          split_call: Optional[bool] = None) -> dict:
     """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
-    ``curve.png`` under ``run_dir``; returns the summary."""
+    ``curve.png`` under ``run_dir``; returns the summary. ``split_call``: each train step as two
+    programs compiled at once (:class:`gpim_jax.split_call.SplitTrainCall`) instead of one scan of
+    ``steps_per_call`` steps; default on where JAX runs on an accelerator without data
+    parallelism (on CPU the one program: the same steps, up to float noise)."""
     log = log or (lambda line: print(line, flush=True))
     run_dir = Path(run_dir)
     gpim = build(config)
@@ -85,7 +92,12 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     # the resolved shard count is saved: a resume elsewhere keeps the run's buffer layout
     checkpoint.write_config(run_dir, dataclasses.replace(config, data_shards=gpim.num_shards))
 
-    call = make_train_call(config, gpim.env)
+    if split_call is None:  # on a GPU without data parallelism (there the compile is the wait)
+        split_call = gpim.mesh is None and jax.default_backend() != "cpu"
+    if split_call:  # Steps I-II and Step III as two programs, compiled at once (gpim_jax/split_call.py)
+        call = SplitTrainCall(config, gpim.env, gpim=gpim)
+    else:  # one program: a lax.scan of steps_per_call train steps (with data parallelism, SPMD)
+        call = make_train_call(config, gpim.env)
     evaluate = make_evaluate(gpim)
     evaluate_skills = make_evaluate_skills(gpim, config.num_eval_goals)
     tasks = None if gpim.trajectory_goals else eval_goal_tasks(gpim)  # trajectory runs score Δr (metric II)
@@ -113,6 +125,8 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
         return out
 
     t_start = time.time()
+    if isinstance(call, SplitTrainCall):
+        call = call.compile(state)  # (the first call's time below includes it, as a jit's first call does)
     t_first = None
     start_steps = int(state.env_steps)
     eval_dist = float("nan")

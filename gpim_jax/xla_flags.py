@@ -1,5 +1,6 @@
 """XLA settings the CLI uses on a GPU: CUDA graphs built as a DAG of their kernels (independent
-kernels run at once) and the update loop itself inside the graph; a shorter GEMM autotuning; no merged GEMMs.
+kernels run at once) and the update loop itself inside the graph; a shorter GEMM autotuning; no
+merged GEMMs; no autotuning of Triton's block-level fusions.
 
 GPIM's update loop is a chain of ~120 small kernels per update (two SAC updates, vmapped, and
 q_φ's step: batch 512, hidden 256) that each run a few µs, so on a GPU the loop is bound by kernel
@@ -25,6 +26,15 @@ in the mean), cold compile 26.5 / 28.6 s against 26.5 / 29.5 s. (cuBLASLt GEMMs 
 Triton's, ``--xla_gpu_enable_triton_gemm=false --xla_gpu_enable_cublaslt=true``, were slower:
 10.421 s, and 9.712 s with the merger off too.)
 
+``--xla_gpu_experimental_enable_fusion_autotuner=false``: XLA does not time tile sizes for its
+Triton block-level fusions (the MJX step's transposes and small products). With the train call
+split in two programs compiled at once (``gpim_jax/split_call.py``), the rollout's program, which
+holds the env step, is the compile's longest part, and this shortens it. Measured on one H200
+(session 59, ``PART=screen2 bash benchmarks/s59/next_gpu.sh``, N = 2048 state-goal split call,
+one process per row): cold compile 29.5 / 27.1 s with it against 32.2 / 31.6 s without, steady
+call 7.442 / 7.357 s against 7.331 / 7.324 s (+0.9%). On the one-program call (session 58, a
+slower host) it had shown no gain beyond that host's drift.
+
 Not among them: JAX's threefry kernel (``jax_threefry_gpu_kernel_lowering``), which lowers each
 random draw and key split to one CUDA kernel call instead of twenty unrolled rounds of integer ops.
 It left the train call 30% smaller (24,454 → 17,093 operations, ``python -m benchmarks.lowered_size``;
@@ -43,9 +53,9 @@ measurably faster, with the default's cold compile itself spreading over 27.6–
 of H100 host (session 56, ``benchmarks/s56/README.md``). jax 0.11.2's XLA rejects
 ``--xla_gpu_enable_split_k_autotuning`` and ``--xla_gpu_enable_llvm_module_compilation_parallelism``
 (a process given either aborts at start; session 58). Its CUDA plugin's strings suggest it decides on
-parallel code generation itself. Nor ``--xla_gpu_experimental_enable_fusion_autotuner=false`` with
-``--xla_llvm_disable_expensive_passes=true``: in four rows each on one slow H200 host, they
-compiled within that host's drift of the default (44.2 / 40.1 s against 44.0 / 41.4 s in adjacent
+parallel code generation itself. Nor ``--xla_llvm_disable_expensive_passes=true``: with the fusion
+autotuner off as well, on the one-program call, four rows each on one slow H200 host compiled
+within that host's drift of the default then (44.2 / 40.1 s against 44.0 / 41.4 s in adjacent
 pairs), with a 0.9% longer call (session 58, ``benchmarks/s58/README.md``).
 
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
@@ -66,6 +76,7 @@ GPU_FLAGS = (
     "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
     "--xla_gpu_autotune_max_solutions=4",  # the autotuner tries 4 kernels per GEMM (session 48)
     "--xla_gpu_dot_merger_threshold_mb=0",  # no merged GEMMs with a separate bias add (session 53)
+    "--xla_gpu_experimental_enable_fusion_autotuner=false",  # the MJX step's Triton fusions untimed (session 59)
 )
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 

@@ -110,3 +110,28 @@ def test_bad_step_count_is_a_config_error():
     env = make_env("nav2d")
     with pytest.raises(ConfigError, match="at least 1 train step"):
         SplitTrainCall(tiny_config(), env, num_steps=0)
+
+
+def test_training_run_with_the_split_call_and_its_resume(tmp_path):
+    import dataclasses
+    import json
+
+    from gpim_jax.train import train
+
+    cfg = tiny_config()  # 4 train steps in 2 calls of 2
+    run = tmp_path / "split"
+    summary = train(cfg, run, split_call=True, log=lambda _: None)
+    assert summary["env_steps"] == cfg.total_env_steps
+    rows = [json.loads(line) for line in (run / "history.jsonl").read_text().splitlines()]
+    assert [r["train_step"] for r in rows] == [2, 4]
+    assert all(np.isfinite(r["mu/critic_loss"]) and np.isfinite(r["delta_r"]) for r in rows)
+    # the first train step of a one-program run is the same step (later ones differ by float noise)
+    one = train(dataclasses.replace(cfg, steps_per_call=1, total_env_steps=cfg.total_env_steps // 4),
+                tmp_path / "one", split_call=False, log=lambda _: None)
+    first = train(dataclasses.replace(cfg, steps_per_call=1, total_env_steps=cfg.total_env_steps // 4),
+                  tmp_path / "split1", split_call=True, log=lambda _: None)
+    assert first["delta_r_train"] == pytest.approx(one["delta_r_train"], rel=1e-5)
+    # a split run's checkpoint resumes under the one-program call (the state is the same data)
+    more = dataclasses.replace(cfg, total_env_steps=2 * cfg.total_env_steps)
+    resumed = train(more, run, resume=True, split_call=False, log=lambda _: None)
+    assert resumed["env_steps"] == 2 * cfg.total_env_steps and resumed["resumed_from_env_steps"] == cfg.total_env_steps

@@ -22,6 +22,7 @@ def test_with_gpu_defaults():
     assert any("CONCURRENT" in f for f in GPU_FLAGS) and any("WHILE" in f for f in GPU_FLAGS)
     assert "--xla_gpu_autotune_max_solutions=4" in GPU_FLAGS
     assert "--xla_gpu_dot_merger_threshold_mb=0" in GPU_FLAGS
+    assert "--xla_gpu_experimental_enable_fusion_autotuner=false" in GPU_FLAGS
 
 
 def test_apply_gpu_defaults(monkeypatch):

@@ -10,7 +10,7 @@
 #   (--xla_gpu_experimental_enable_fusion_autotuner=false: the MJX step's block-level fusions are
 #   not autotuned) and with the flat lockstep layout (state_flat: faster to trace and lower), and M
 # PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, split
-# PART=p1     P1-P3 at 2048 with the split call (benchmarks.gpu, one process)
+# PART=p1     P1-P3 at 2048 with the split call and F (benchmarks.gpu, one process)
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
 . benchmarks/s56/rows.sh; export s
@@ -47,7 +47,8 @@ case ${PART:-screen} in
       --out $OUT/p4_grid.json --row-timeout-s 150 -- --xla-defaults --time-budget-s 100 --split-call;;
   p1)
     unset TF_CPP_VMODULE
-    timeout 560 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --split-call --goal-modes state,image \
+    XLA_FLAGS=--xla_gpu_experimental_enable_fusion_autotuner=false \
+      timeout 560 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --split-call --goal-modes state,image \
       --time-budget-s 480 --out $OUT/p1_2048.json > $OUT/p1_2048.txt 2>&1
     grep -E "^\| |P[1-4]" $OUT/p1_2048.txt; pack p1;;
   *) echo "unknown PART ${PART}";;
