@@ -415,7 +415,7 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
 
         split = SplitTrainCall(config, env, num_steps=1, gpim=gpim)
         compiled = split.compile(state)
-        split_timings = split.timings
+        split_timings = compiled.timings
         lower_s, compile_s = split_timings["lower_s"], split_timings["compile_s"]
         mems = [compiled_memory(c) for c in (compiled.rollout_compiled, compiled.learn_compiled)]
         mem = {"rollout": mems[0], "learn": mems[1]}  # run one after the other: the larger one's need

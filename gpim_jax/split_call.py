@@ -53,7 +53,6 @@ class SplitTrainCall:
         self.rollout = jax.jit(self.gpim.rollout_phase, donate_argnums=0)
         self.learn = jax.jit(self.gpim.learn_phase, donate_argnums=0)
         self.mean = jax.jit(_mean_over_steps)
-        self.timings: dict = {}
 
     def _run(self, rollout: Callable, learn: Callable, state):
         metrics = []
@@ -70,8 +69,8 @@ class SplitTrainCall:
         """Both programs compiled ahead of time for states shaped like ``state`` (arrays or
         ``jax.ShapeDtypeStruct``s): the rollout's (the longer XLA compile: the env's step) on a
         second thread as soon as it is lowered, while this thread traces, lowers and compiles the
-        update loop. ``self.timings`` gets the parts' seconds (``lower_s``: until both are lowered;
-        ``compile_s``: from then until both are compiled; each program's own ``*_xla_s``)."""
+        update loop. The returned call's ``timings`` holds the parts' seconds (``lower_s``: until both
+        are lowered; ``compile_s``: from then until both are compiled; each program's own ``*_xla_s``)."""
         t0 = time.perf_counter()
         traced_rollout = self.rollout.trace(state)
         lowered_rollout = traced_rollout.lower()
@@ -98,16 +97,17 @@ class SplitTrainCall:
         if "error" in done:
             raise done["error"]
         t1 = time.perf_counter()
-        self.timings = {"lower_s": t_lowered - t0, "compile_s": t1 - t_lowered, "total_s": t1 - t0,
-                        "rollout_xla_s": done["rollout_xla_s"], "learn_xla_s": learn_xla_s}
-        return CompiledSplitCall(self, done["rollout"], compiled_learn)
+        timings = {"lower_s": t_lowered - t0, "compile_s": t1 - t_lowered, "total_s": t1 - t0,
+                   "rollout_xla_s": done["rollout_xla_s"], "learn_xla_s": learn_xla_s}
+        return CompiledSplitCall(self, done["rollout"], compiled_learn, timings)
 
 
 class CompiledSplitCall:
     """A :class:`SplitTrainCall` with both programs compiled (:meth:`SplitTrainCall.compile`)."""
 
-    def __init__(self, split: SplitTrainCall, rollout, learn):
+    def __init__(self, split: SplitTrainCall, rollout, learn, timings: dict):
         self.split, self.rollout_compiled, self.learn_compiled = split, rollout, learn
+        self.timings = timings  # seconds of the compile's parts (SplitTrainCall.compile)
 
     def __call__(self, state):
         return self.split._run(self.rollout_compiled, self.learn_compiled, state)
@@ -115,8 +115,3 @@ class CompiledSplitCall:
     def memory_analyses(self) -> tuple:
         return self.rollout_compiled.memory_analysis(), self.learn_compiled.memory_analysis()
 
-
-def make_split_train_call(config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None) -> SplitTrainCall:
-    """The train call of ``num_steps`` train steps (default ``config.steps_per_call``) as two
-    programs per step, Steps I–II and Step III (:class:`SplitTrainCall`)."""
-    return SplitTrainCall(config, env, num_steps)

@@ -61,7 +61,7 @@ def test_split_call_computes_the_one_program_call(env_name, kw):
     _assert_trees_close(mc, md)
 
 
-def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs():
+def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs(monkeypatch):
     env = make_env("nav2d")
     cfg = tiny_config(steps_per_call=1)
     state = init_state(cfg, env)
@@ -73,13 +73,11 @@ def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs():
         threads.append(self.name)
         return orig_start(self)
 
-    threading.Thread.start = spy
-    try:
-        compiled = split.compile(jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state))
-    finally:
-        threading.Thread.start = orig_start
+    monkeypatch.setattr(threading.Thread, "start", spy)
+    compiled = split.compile(jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state))
+    monkeypatch.undo()
     assert "gpim-compile-rollout" in threads  # Steps I-II's program compiled on its own thread
-    t = split.timings
+    t = compiled.timings
     assert t["total_s"] == pytest.approx(t["lower_s"] + t["compile_s"])
     assert t["rollout_xla_s"] > 0 and t["learn_xla_s"] > 0
     ref_state, ref_m = make_train_call(cfg, env)(init_state(cfg, env))
