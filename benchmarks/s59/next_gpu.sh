@@ -9,8 +9,13 @@
 # PART=screen2 (~520 s): the split call compiling the rollout first (S2), with F
 #   (--xla_gpu_experimental_enable_fusion_autotuner=false: the MJX step's block-level fusions are
 #   not autotuned) and with the flat lockstep layout (state_flat: faster to trace and lower), and M
-# PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, split
+# PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, the new
+#   GPU default (the split call is benchmarks.gpu's default since session 59, F is in its flags)
+# PART=flat   (not run, ~520 s): the new default against it with the flat lockstep layout, paired
+#   (call 2's one flat row compiled in 26.4 s with a 4.8% longer call), and an M row for the host
+# PART=n128 / n1024 / n2048: P1-P3 of the new default (benchmarks/s52/one_machine.sh, not run)
 # PART=p1     P1-P3 at 2048 with the split call and F (benchmarks.gpu, one process)
+case ${PART:-screen} in n128|n1024|n2048) exec bash benchmarks/s52/one_machine.sh;; esac  # (its own setup)
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
 . benchmarks/s56/rows.sh; export s
@@ -41,10 +46,15 @@ case ${PART:-screen} in
       srow 9_S2flat state_flat 2048 --split-call; XLA_FLAGS=$F srow 10_S2F state 2048 --split-call
       srow 11_M state 2048; srow 12_S2 state 2048 --split-call" )
     pack screen2;;
+  flat)
+    ( timeout 545 bash -c ". benchmarks/s56/rows.sh; $(declare -f srow)
+      srow 17_D state 2048; srow 18_Dflat state_flat 2048; srow 19_Dflat state_flat 2048
+      srow 20_D state 2048; srow 21_M state 2048 --no-split-call; srow 22_Dflat image_flat 128" )
+    pack flat;;
   grid)
     unset TF_CPP_VMODULE
     timeout 560 python3 -m benchmarks.p4_cold --envs 128,1024,2048 --goal-modes state,image \
-      --out $OUT/p4_grid.json --row-timeout-s 150 -- --xla-defaults --time-budget-s 100 --split-call;;
+      --out $OUT/p4_grid.json --row-timeout-s 150 -- --xla-defaults --time-budget-s 100;;
   p1)
     unset TF_CPP_VMODULE
     XLA_FLAGS=--xla_gpu_experimental_enable_fusion_autotuner=false \
