@@ -58,7 +58,8 @@ def test_update_variant_parts_combine():
     assert over == {"sac": {"parallel_update": True}}
     assert opts == {"xla_gpu_command_buffer_scheduling_mode": "CONCURRENT",
                     "xla_gpu_enable_command_buffer": "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
-                    "xla_gpu_autotune_max_solutions": "4", "xla_gpu_dot_merger_threshold_mb": "0"}
+                    "xla_gpu_autotune_max_solutions": "4", "xla_gpu_dot_merger_threshold_mb": "0",
+                    "xla_gpu_experimental_enable_fusion_autotuner": "false"}
     assert sv.variant_settings("seq")[0] == {"parallel_disc": False, "sac": {"parallel_update": False}}
     over, opts = sv.variant_settings("fold+lt+notriton+twin")
     assert over == {"sac": {"fold_bias": True, "stacked_critic": False}, "disc": {"fold_bias": True}}
