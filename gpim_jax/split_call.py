@@ -1,7 +1,8 @@
 """The train call as two executables, Steps I–II and Step III, compiled at the same time.
 
-One XLA program is compiled on one thread, so the one-program train call (``make_train_call``)
-compiles in the sum of its parts' times while the other cores of the host wait. Here one train
+XLA compiles one program mostly on one thread (its autotuner alone spreads candidate kernels over
+the cores), so the one-program train call (``make_train_call``) compiles in about the sum of its
+parts' times while the host's other cores mostly wait. Here one train
 step is two jitted, state-donating programs: :meth:`GPIM.rollout_phase` (ω ~ p(ω), π_μ's and
 π_θ's rollouts, the render, the buffer inserts) and :meth:`GPIM.learn_phase` (the update loop,
 the metrics, the counters). ``train_step`` is the second after the first, so a call computes
@@ -111,7 +112,3 @@ class CompiledSplitCall:
 
     def __call__(self, state):
         return self.split._run(self.rollout_compiled, self.learn_compiled, state)
-
-    def memory_analyses(self) -> tuple:
-        return self.rollout_compiled.memory_analysis(), self.learn_compiled.memory_analysis()
-

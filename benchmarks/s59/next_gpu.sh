@@ -9,6 +9,8 @@
 # PART=screen2 (~520 s): the split call compiling the rollout first (S2), with F
 #   (--xla_gpu_experimental_enable_fusion_autotuner=false: the MJX step's block-level fusions are
 #   not autotuned) and with the flat lockstep layout (state_flat: faster to trace and lower), and M
+# PART=grid4  (~290 s): call 4, four S2F rows (typed inline then): image 128, state 1024, state 128,
+#   image 1024
 # PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, the new
 #   GPU default (the split call is benchmarks.gpu's default since session 59, F is in its flags)
 # PART=flat   (not run, ~520 s): the new default against it with the flat lockstep layout, paired
@@ -46,6 +48,12 @@ case ${PART:-screen} in
       srow 9_S2flat state_flat 2048 --split-call; XLA_FLAGS=$F srow 10_S2F state 2048 --split-call
       srow 11_M state 2048; srow 12_S2 state 2048 --split-call" )
     pack screen2;;
+  grid4)
+    F=--xla_gpu_experimental_enable_fusion_autotuner=false
+    ( timeout 300 bash -c ". benchmarks/s56/rows.sh; $(declare -f srow)
+      XLA_FLAGS=$F srow 13_S2F image 128 --split-call; XLA_FLAGS=$F srow 14_S2F state 1024 --split-call
+      XLA_FLAGS=$F srow 15_S2F state 128 --split-call; XLA_FLAGS=$F srow 16_S2F image 1024 --split-call" )
+    pack grid4;;
   flat)
     ( timeout 545 bash -c ". benchmarks/s56/rows.sh; $(declare -f srow)
       srow 17_D state 2048; srow 18_Dflat state_flat 2048; srow 19_Dflat state_flat 2048
