@@ -14,7 +14,7 @@
 # PART=grid   (~560 s): python -m benchmarks.p4_cold over 128/1024/2048 x state/image, the new
 #   GPU default (the split call is benchmarks.gpu's default since session 59, F is in its flags)
 # PART=flat   (not run, ~520 s): the new default against it with the flat lockstep layout, paired
-#   (call 2's one flat row compiled in 26.4 s with a 4.8% longer call), and an M row for the host
+#   (call 2's one flat row compiled in 26.4 s with a ~5% longer call), and an M row for the host
 # PART=n128 / n1024 / n2048: P1-P3 of the new default (benchmarks/s52/one_machine.sh, not run)
 # PART=p1     P1-P3 at 2048 with the split call and F (benchmarks.gpu, one process)
 case ${PART:-screen} in n128|n1024|n2048) exec bash benchmarks/s52/one_machine.sh;; esac  # (its own setup)
