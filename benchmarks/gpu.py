@@ -115,6 +115,10 @@ class Settings:
     seed: int = 0
     gpim_env_kwargs: str = "{}"  # JSON keyword arguments of GPIM's env, e.g. '{"template_reset": false}'
     split_call: bool = True  # GPIM's train call as two programs compiled at once (gpim_jax/split_call.py)
+    # XLA compile options of the split call's rollout / learn program alone, JSON (SplitTrainCall's
+    # rollout_options / learn_options), e.g. '{"xla_gpu_autotune_level": 0}'
+    rollout_options: str = "{}"
+    learn_options: str = "{}"
     out: str = "benchmarks/results.json"
 
     @staticmethod
@@ -413,7 +417,9 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
     if s.split_call:  # Steps I-II and Step III as two programs, compiled at the same time
         from gpim_jax.split_call import SplitTrainCall
 
-        split = SplitTrainCall(config, env, num_steps=1, gpim=gpim)
+        split = SplitTrainCall(config, env, num_steps=1, gpim=gpim,
+                               rollout_options=json_object(s.rollout_options, "--rollout-options"),
+                               learn_options=json_object(s.learn_options, "--learn-options"))
         compiled = split.compile(state)
         split_timings = compiled.timings
         lower_s, compile_s = split_timings["lower_s"], split_timings["compile_s"]
@@ -461,6 +467,8 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
         "env_steps_expected": per_call * len(times),
         "lower_s": lower_s, "compile_s": compile_s, "compile_total_s": lower_s + compile_s,
         "split_call": bool(s.split_call), "split_timings": split_timings,
+        "rollout_options": json.loads(s.rollout_options) if s.split_call else None,
+        "learn_options": json.loads(s.learn_options) if s.split_call else None,
         "call_s": times, "steady_call_s": steady_t, "steady_from": steady_from,
         "env_steps_per_s": per_call / steady_t,
         "sac_updates_per_s_per_policy": updates_per_step / steady_t,

@@ -42,7 +42,8 @@ class SplitTrainCall:
     Called as it is, JAX compiles each program at its first dispatch, one after the other.
     :meth:`compile` compiles both ahead of time at once and returns the ready call."""
 
-    def __init__(self, config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None, gpim=None):
+    def __init__(self, config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None, gpim=None,
+                 rollout_options: Optional[dict] = None, learn_options: Optional[dict] = None):
         from gpim_jax.train_step import GPIM
 
         self.steps = config.steps_per_call if num_steps is None else num_steps
@@ -51,8 +52,14 @@ class SplitTrainCall:
         self.gpim = GPIM(config, env) if gpim is None else gpim
         if self.gpim.mesh is not None:
             raise ConfigError("the split train call runs on one device; with data_parallel use make_train_call")
-        self.rollout = jax.jit(self.gpim.rollout_phase, donate_argnums=0)
-        self.learn = jax.jit(self.gpim.learn_phase, donate_argnums=0)
+        # XLA compile options of each program alone (e.g. {"xla_gpu_autotune_level": 0}: XLA's
+        # debug options by name, on top of XLA_FLAGS); None or {}: XLA_FLAGS' settings only
+        self.rollout_options = dict(rollout_options or {})
+        self.learn_options = dict(learn_options or {})
+        self.rollout = jax.jit(self.gpim.rollout_phase, donate_argnums=0,
+                               compiler_options=self.rollout_options or None)
+        self.learn = jax.jit(self.gpim.learn_phase, donate_argnums=0,
+                             compiler_options=self.learn_options or None)
         self.mean = jax.jit(_mean_over_steps)
 
     def _run(self, rollout: Callable, learn: Callable, state):

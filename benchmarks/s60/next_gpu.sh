@@ -1,0 +1,42 @@
+# Issue 5, session 60's GPU calls (carry [".whl"]): P4 with XLA compile options set per program of
+# the split train call (SplitTrainCall's rollout_options / learn_options, benchmarks.gpu's
+# --rollout-options / --learn-options), each row alone in its own process (a cold compile), a CPU
+# probe before it, under --xla-defaults (the GPU default: split call, fusion autotuner off), XLA's
+# per-program compile timers on (TF_CPP_VMODULE=gpu_compiler=1).
+#   D    the GPU default
+#   Ra0  the rollout's program with xla_gpu_autotune_level 0 (no GEMM autotuning there)
+#   Rtg  the rollout's program with xla_gpu_enable_triton_gemm off (its GEMMs on cuBLAS)
+# PART=screen (~540 s): D Ra0 Rtg D Ra0 Rtg at 2048 state
+# PART=screen2: rows given as ROWS="tag mode n rollout_json learn_json;..." (typed per call)
+. benchmarks/device_setup.sh
+grep -m1 "model name" /proc/cpuinfo
+. benchmarks/s56/rows.sh; export s
+export TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1
+A0='{"xla_gpu_autotune_level": 0}'
+TG='{"xla_gpu_enable_triton_gemm": false}'
+orow() {  # orow TAG MODE N ROLLOUT_JSON LEARN_JSON: one GPIM row alone in its own process
+  local tag=$1 mode=$2 n=$3 ro=${4:-'{}'} lo=${5:-'{}'}
+  local probe; probe=$(cpu_probe)
+  timeout 130 python3 -m benchmarks.gpu --xla-defaults --envs $n --goal-modes $mode --parts gpim \
+    --gpim-calls 2 --time-budget-s 100 --rollout-options "$ro" --learn-options "$lo" \
+    --out $OUT/${tag}.json > $OUT/${tag}.txt 2>&1
+  echo "$tag rc=$? $(( $(date +%s)-s )) s, $probe: $(grep -E "^\| $n \| gpim_" $OUT/${tag}.txt | cut -d'|' -f2-6)"
+  grep -E "(RunHloPasses|RunBackend) for jit_(rollout_phase|learn_phase) " $OUT/${tag}.txt \
+    | sed 's/^.*GpuCompiler::/  /; s/(cumulative.*//'
+}
+pack() {  # every row's log as its last 25 lines + the gzipped log, and all files in one $OUT/$1.tgz
+  for f in $OUT/*.txt; do tail -n 25 $f > ${f%.txt}.tail; gzip -f $f; done
+  tar czf $OUT/$1.tgz -C $OUT $(cd $OUT && ls *.json *.tail *.txt.gz) && (cd $OUT && rm -f *.json *.tail *.txt.gz)
+}
+case ${PART:-screen} in
+  screen)
+    orow 1_D state 2048; orow 2_Ra0 state 2048 "$A0"; orow 3_Rtg state 2048 "$TG"
+    orow 4_D state 2048; orow 5_Ra0 state 2048 "$A0"; orow 6_Rtg state 2048 "$TG"
+    pack screen;;
+  rows)
+    IFS=';' read -ra R <<< "$ROWS"
+    for r in "${R[@]}"; do eval "orow $r"; done
+    pack rows;;
+  *) echo "unknown PART ${PART}";;
+esac
+echo "total $(( $(date +%s)-s )) s"
