@@ -7,13 +7,17 @@
 #   Ra0  the rollout's program with xla_gpu_autotune_level 0 (no GEMM autotuning there)
 #   Rtg  the rollout's program with xla_gpu_enable_triton_gemm off (its GEMMs on cuBLAS)
 # PART=screen (~540 s): D Ra0 Rtg D Ra0 Rtg at 2048 state
-# PART=screen2: rows given as ROWS="tag mode n rollout_json learn_json;..." (typed per call)
+#   A    the rollout's program on cuBLAS without autotuning (both of the above)
+# PART=call2 (~500 s): D and A at 2048 state with XLA's per-pass timers (hlo_pass_pipeline=1;
+#   benchmarks/s60/passes.py sums them per program), then D Ra0 A D at 128 image (s59's slowest row)
+# PART=rows: rows given as ROWS="tag mode n 'rollout_json' 'learn_json';..." (typed per call)
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
 . benchmarks/s56/rows.sh; export s
 export TF_CPP_MIN_LOG_LEVEL=0 TF_CPP_VMODULE=gpu_compiler=1
 A0='{"xla_gpu_autotune_level": 0}'
 TG='{"xla_gpu_enable_triton_gemm": false}'
+AA='{"xla_gpu_enable_triton_gemm": false, "xla_gpu_autotune_level": 0}'
 orow() {  # orow TAG MODE N ROLLOUT_JSON LEARN_JSON: one GPIM row alone in its own process
   local tag=$1 mode=$2 n=$3 ro=${4:-'{}'} lo=${5:-'{}'}
   local probe; probe=$(cpu_probe)
@@ -33,6 +37,13 @@ case ${PART:-screen} in
     orow 1_D state 2048; orow 2_Ra0 state 2048 "$A0"; orow 3_Rtg state 2048 "$TG"
     orow 4_D state 2048; orow 5_Ra0 state 2048 "$A0"; orow 6_Rtg state 2048 "$TG"
     pack screen;;
+  call2)
+    TF_CPP_VMODULE=gpu_compiler=1,hlo_pass_pipeline=1 orow P_D state 2048
+    python3 benchmarks/s60/passes.py $OUT/P_D.txt --top 10
+    TF_CPP_VMODULE=gpu_compiler=1,hlo_pass_pipeline=1 orow P_A state 2048 "$AA"
+    python3 benchmarks/s60/passes.py $OUT/P_A.txt --top 10
+    orow I_D image 128; orow I_Ra0 image 128 "$A0"; orow I_A image 128 "$AA"; orow I_D2 image 128
+    pack call2;;
   rows)
     IFS=';' read -ra R <<< "$ROWS"
     for r in "${R[@]}"; do eval "orow $r"; done
