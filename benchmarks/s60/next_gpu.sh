@@ -10,6 +10,9 @@
 #   A    the rollout's program on cuBLAS without autotuning (both of the above)
 # PART=call2 (~500 s): D and A at 2048 state with XLA's per-pass timers (hlo_pass_pipeline=1;
 #   benchmarks/s60/passes.py sums them per program), then D Ra0 A D at 128 image (s59's slowest row)
+# PART=call3 (~540 s): A's P4 rows, cold: state 2048, image 128, state 1024, image 1024; A with
+#   the learn program's GEMM autotuner at 2 candidates (xla_gpu_autotune_max_solutions 2) at 2048
+#   state; then P3 under A in one process (raw MJX and the low-UTD row at 2048)
 # PART=rows: rows given as ROWS="tag mode n 'rollout_json' 'learn_json';..." (typed per call)
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
@@ -44,6 +47,14 @@ case ${PART:-screen} in
     python3 benchmarks/s60/passes.py $OUT/P_A.txt --top 10
     orow I_D image 128; orow I_Ra0 image 128 "$A0"; orow I_A image 128 "$AA"; orow I_D2 image 128
     pack call2;;
+  call3)
+    orow G_A_s2048 state 2048 "$AA"; orow G_A_i128 image 128 "$AA"; orow G_A_s1024 state 1024 "$AA"
+    orow G_A_i1024 image 1024 "$AA"; orow G_AL2_s2048 state 2048 "$AA" '{"xla_gpu_autotune_max_solutions": 2}'
+    unset TF_CPP_VMODULE
+    timeout 150 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --parts raw,p3 --time-budget-s 130 \
+      --rollout-options "$AA" --out $OUT/P3_A.json > $OUT/P3_A.txt 2>&1
+    echo "P3_A rc=$? $(( $(date +%s)-s )) s"; grep -E "^\| (2048|P3)" $OUT/P3_A.txt
+    pack call3;;
   rows)
     IFS=';' read -ra R <<< "$ROWS"
     for r in "${R[@]}"; do eval "orow $r"; done
