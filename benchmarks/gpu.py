@@ -44,7 +44,8 @@ run that is killed keeps what it measured. On a CPU-only JAX the defaults are a 
 
 ``--xla-defaults``: every row of the process (brax SAC's too) runs under the XLA flags that
 ``python -m gpim_jax`` sets on a GPU (``gpim_jax/xla_flags.py``: CUDA graphs as DAGs, the update
-loop inside the graph). XLA flags hold per process, so GPIM with them against brax SAC without
+loop inside the graph), and the split call's rollout program under the command line's own options
+for it (``rollout_gpu_options``) unless ``--rollout-options`` gives others. XLA flags hold per process, so GPIM with them against brax SAC without
 them takes two processes (``--parts gpim --xla-defaults``, then ``--parts sac``), and
 ``--combine A.json B.json --out C.json`` (no run; ``A.json:ROW,...`` keeps only those rows) puts
 their rows in one table with the ratios; it refuses runs of other settings or from another GPU
@@ -116,7 +117,8 @@ class Settings:
     gpim_env_kwargs: str = "{}"  # JSON keyword arguments of GPIM's env, e.g. '{"template_reset": false}'
     split_call: bool = True  # GPIM's train call as two programs compiled at once (gpim_jax/split_call.py)
     # XLA compile options of the split call's rollout / learn program alone, JSON (SplitTrainCall's
-    # rollout_options / learn_options), e.g. '{"xla_gpu_autotune_level": 0}'
+    # rollout_options / learn_options), e.g. '{"xla_gpu_autotune_level": 0}'; --xla-defaults without
+    # --rollout-options sets the rollout's to the command line's (gpim_jax.xla_flags.rollout_gpu_options)
     rollout_options: str = "{}"
     learn_options: str = "{}"
     out: str = "benchmarks/results.json"
@@ -773,6 +775,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
             kw[name] = getattr(a, name)
     try:
         json_object(kw.get("gpim_env_kwargs", "{}"), "--gpim-env-kwargs")
+        json_object(kw.get("rollout_options", "{}"), "--rollout-options")
+        json_object(kw.get("learn_options", "{}"), "--learn-options")
     except ConfigError as e:
         p.error(str(e))
     return Settings(**kw)
@@ -781,9 +785,11 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
 def main(argv: Optional[Sequence[str]] = None) -> dict:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--xla-defaults" in argv:  # before parse_args, whose jax.default_backend() starts the backend
-        from gpim_jax.xla_flags import apply_gpu_defaults
+        from gpim_jax.xla_flags import apply_gpu_defaults, rollout_gpu_options
 
         apply_gpu_defaults()  # every row of this process runs under them (recorded: device.xla_flags)
+        if not any(a.split("=", 1)[0] == "--rollout-options" for a in argv):  # the CLI's, as the CLI does
+            argv += ["--rollout-options", json.dumps(rollout_gpu_options())]
     if "--combine" in argv:
         return combine_main(argv)
     s = parse_args(argv)

@@ -111,7 +111,9 @@ def _train(argv: list[str]) -> None:
 
     print(f"compilation cache: {jax.config.jax_compilation_cache_dir or 'off'} (GPIM_JIT_CACHE=DIR or off)", flush=True)
     split = {"auto": None, "on": True, "off": False}[args.split_call]
-    summary = train(cfg, out, resume=args.resume, split_call=split)
+    from gpim_jax.xla_flags import rollout_gpu_options
+
+    summary = train(cfg, out, resume=args.resume, split_call=split, rollout_options=rollout_gpu_options())
     print(json.dumps(summary))
     print(f"run directory: {out}")
 

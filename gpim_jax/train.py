@@ -63,12 +63,14 @@ def _fmt(x: float) -> str:
 
 
 def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None,
-          split_call: Optional[bool] = None) -> dict:
+          split_call: Optional[bool] = None, rollout_options: Optional[dict] = None) -> dict:
     """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
     ``curve.png`` under ``run_dir``; returns the summary. ``split_call``: each train step as two
     programs compiled at once (:class:`gpim_jax.split_call.SplitTrainCall`) instead of one scan of
     ``steps_per_call`` steps; default on where JAX runs on an accelerator without data
-    parallelism (on CPU the one program: the same steps, up to float noise)."""
+    parallelism (on CPU the one program: the same steps, up to float noise). ``rollout_options``:
+    the split call's rollout program's own XLA options (the command line passes
+    :func:`gpim_jax.xla_flags.rollout_gpu_options`)."""
     log = log or (lambda line: print(line, flush=True))
     run_dir = Path(run_dir)
     gpim = build(config)
@@ -95,7 +97,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     if split_call is None:  # on a GPU without data parallelism (there the compile is the wait)
         split_call = gpim.mesh is None and jax.default_backend() != "cpu"
     if split_call:  # Steps I-II and Step III as two programs, compiled at once (gpim_jax/split_call.py)
-        call = SplitTrainCall(config, gpim.env, gpim=gpim)
+        call = SplitTrainCall(config, gpim.env, gpim=gpim, rollout_options=rollout_options)
     else:  # one program: a lax.scan of steps_per_call train steps (with data parallelism, SPMD)
         call = make_train_call(config, gpim.env)
     evaluate = make_evaluate(gpim)

@@ -58,6 +58,22 @@ autotuner off as well, on the one-program call, four rows each on one slow H200 
 within that host's drift of the default then (44.2 / 40.1 s against 44.0 / 41.4 s in adjacent
 pairs), with a 0.9% longer call (session 58, ``benchmarks/s58/README.md``).
 
+The split call's rollout program (Steps I–II: the MJX step, π_μ's and π_θ's forward passes) is
+compiled with options of its own, :data:`ROLLOUT_GPU_OPTIONS`: its GEMMs on cuBLAS with its
+default algorithm, so XLA neither generates nor times Triton GEMM kernels for them
+(``xla_gpu_enable_triton_gemm=false``, ``xla_gpu_autotune_level=0``). The update loop, where the
+GEMMs are the run time, keeps the autotuner. With the split call the rollout's program is the
+compile's longest path, and XLA's pass timers put 2.6 s of its HLO passes in choosing GEMM configs
+(``config-assigner``; its priority fusion, the MJX step's, takes 12.7 s; session 60,
+``python benchmarks/s60/passes.py``). Measured (session 60, ``benchmarks/s60/README.md``, N = 2048
+state-goal split call, each row a cold compile in its own process): on one H100 host 36.4 / 36.4 s
+without against 33.1 / 33.4 (autotuning off) and 31.9 / 33.8 s (cuBLAS) in one of each per pair;
+on another H100 host 34.4 s against 32.3 s; on one H200 27.8 s against 26.1 s. The steady
+calls moved by +0.2 to +0.3% per host (7.492–7.681 s against 7.505–7.726 s), and the low-UTD row
+(P3, where the rollout is nearly all of the call) kept 2.089 × raw MJX (1.090 s a call).
+:func:`rollout_gpu_options` gives them where the GPU flags apply; the command line and the
+benchmarks pass them to :class:`gpim_jax.split_call.SplitTrainCall`.
+
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
 the user's ``XLA_FLAGS`` already sets a flag (for that flag), or with ``GPIM_XLA_DEFAULTS=0``. The library
@@ -78,6 +94,8 @@ GPU_FLAGS = (
     "--xla_gpu_dot_merger_threshold_mb=0",  # no merged GEMMs with a separate bias add (session 53)
     "--xla_gpu_experimental_enable_fusion_autotuner=false",  # the MJX step's Triton fusions untimed (session 59)
 )
+# the split call's rollout program's own XLA options on a GPU (session 60; see the module's text)
+ROLLOUT_GPU_OPTIONS = {"xla_gpu_enable_triton_gemm": False, "xla_gpu_autotune_level": 0}
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 
 
@@ -113,3 +131,17 @@ def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None) -> st
     if new != current:
         env["XLA_FLAGS"] = new
     return new
+
+
+def rollout_gpu_options(environ: Optional[MutableMapping[str, str]] = None,
+                        has_cuda: Optional[bool] = None) -> dict:
+    """:data:`ROLLOUT_GPU_OPTIONS` less any option the user's ``XLA_FLAGS`` sets itself (the user's
+    setting wins, for every program); ``{}`` without a CUDA plugin of JAX or with
+    ``GPIM_XLA_DEFAULTS=0``."""
+    env = os.environ if environ is None else environ
+    if env.get("GPIM_XLA_DEFAULTS", "1") == "0":
+        return {}
+    if not (has_cuda_plugin() if has_cuda is None else has_cuda):
+        return {}
+    own = {f.split("=", 1)[0].lstrip("-") for f in env.get("XLA_FLAGS", "").split()}
+    return {k: v for k, v in ROLLOUT_GPU_OPTIONS.items() if k not in own}

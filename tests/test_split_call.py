@@ -104,6 +104,31 @@ def test_the_two_phases_compose_into_the_train_step():
     _assert_trees_close(ref_m, m)
 
 
+def test_each_program_gets_its_own_compile_options():
+    """``rollout_options`` reach Steps I-II's program only and ``learn_options`` Step III's: an
+    option name XLA does not know fails the one program it is given to, at its compile."""
+    env = make_env("nav2d")
+    cfg = tiny_config(steps_per_call=1)
+    shapes = jax.eval_shape(GPIM(cfg, env).init, jax.random.PRNGKey(0))
+    bogus = {"xla_no_such_option_here": True}
+    split = SplitTrainCall(cfg, env, rollout_options=bogus)
+    with pytest.raises(Exception, match="No such compile option"):
+        split.rollout.trace(shapes).lower().compile()
+    mid, rollout_out = jax.eval_shape(split.gpim.rollout_phase, shapes)
+    split.learn.trace(mid, rollout_out).lower().compile()  # the learn program has none: it compiles
+    split = SplitTrainCall(cfg, env, learn_options=bogus)
+    split.rollout.trace(shapes).lower().compile()
+    with pytest.raises(Exception, match="No such compile option"):
+        split.compile(shapes)
+    # the GPU's rollout options (ignored by the CPU's compiler) leave the steps as they were
+    from gpim_jax.xla_flags import ROLLOUT_GPU_OPTIONS
+
+    a, ma = SplitTrainCall(cfg, env, rollout_options=ROLLOUT_GPU_OPTIONS)(init_state(cfg, env))
+    b, mb = make_train_call(cfg, env)(init_state(cfg, env))
+    _assert_trees_close(a, b)
+    _assert_trees_close(ma, mb)
+
+
 def test_bad_step_count_is_a_config_error():
     env = make_env("nav2d")
     with pytest.raises(ConfigError, match="at least 1 train step"):

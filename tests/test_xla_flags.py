@@ -61,3 +61,34 @@ def test_this_jaxlib_knows_every_flag():
     assert ok.returncode == 0 and ok.stdout.strip() == "3.0", ok.stderr[-500:]
     bad = run("--xla_gpu_dot_merger_threshold_megabytes=0")  # the check itself can fail
     assert bad.returncode != 0 and "Unknown flag" in bad.stderr
+
+
+def test_rollout_gpu_options(monkeypatch):
+    from gpim_jax.xla_flags import ROLLOUT_GPU_OPTIONS, rollout_gpu_options
+
+    assert ROLLOUT_GPU_OPTIONS == {"xla_gpu_enable_triton_gemm": False, "xla_gpu_autotune_level": 0}
+    assert rollout_gpu_options({}, has_cuda=False) == {}
+    assert rollout_gpu_options({}, has_cuda=True) == ROLLOUT_GPU_OPTIONS
+    assert rollout_gpu_options({"GPIM_XLA_DEFAULTS": "0"}, has_cuda=True) == {}
+    # the user's XLA_FLAGS setting of one wins (for every program): that one is left out
+    env = {"XLA_FLAGS": "--xla_dump_to=/tmp/d --xla_gpu_autotune_level=4"}
+    assert rollout_gpu_options(env, has_cuda=True) == {"xla_gpu_enable_triton_gemm": False}
+    env = {"XLA_FLAGS": "--xla_gpu_autotune_level_x=1"}  # another flag whose name starts the same
+    assert rollout_gpu_options(env, has_cuda=True) == ROLLOUT_GPU_OPTIONS
+    monkeypatch.setattr(xla_flags, "has_cuda_plugin", lambda: False)
+    assert rollout_gpu_options({}) == {}
+
+
+def test_this_jaxlib_knows_the_rollout_options():
+    """XLA refuses an option name it does not know ("No such compile option"); the CPU jaxlib
+    knows the GPU options' names (a misspelt one fails)."""
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    from gpim_jax.xla_flags import ROLLOUT_GPU_OPTIONS
+
+    lowered = jax.jit(lambda x: x @ x).lower(jnp.ones((8, 8)))
+    assert float(lowered.compile(ROLLOUT_GPU_OPTIONS)(jnp.ones((8, 8)))[0, 0]) == 8.0
+    with pytest.raises(Exception, match="No such compile option"):
+        lowered.compile({"xla_gpu_enable_triton_gemms": False})
