@@ -67,10 +67,11 @@ compile's longest path, and XLA's pass timers put 2.6 s of its HLO passes in cho
 (``config-assigner``; its priority fusion, the MJX step's, takes 12.7 s; session 60,
 ``python benchmarks/s60/passes.py``). Measured (session 60, ``benchmarks/s60/README.md``, N = 2048
 state-goal split call, each row a cold compile in its own process): on one H100 host 36.4 / 36.4 s
-without against 33.1 / 33.4 (autotuning off) and 31.9 / 33.8 s (cuBLAS) in one of each per pair;
-on another H100 host 34.4 s against 32.3 s; on one H200 27.8 s against 26.1 s. The steady
-calls moved by +0.2 to +0.3% per host (7.492–7.681 s against 7.505–7.726 s), and the low-UTD row
-(P3, where the rollout is nearly all of the call) kept 2.089 × raw MJX (1.090 s a call).
+without against 33.1 / 33.4 s with the autotuning off alone and 31.9 / 33.8 s with cuBLAS alone;
+with both, 34.4 s against 32.3 s on another H100 host and 27.8 s against 26.1 s on an H200. The
+steady calls took 0.2–0.3% longer per host, within their spread (7.492–7.681 s against
+7.505–7.726 s), and the low-UTD row (P3, where the rollout is nearly all of the call) kept 2.089 ×
+raw MJX (1.090 s a call).
 :func:`rollout_gpu_options` gives them where the GPU flags apply; the command line and the
 benchmarks pass them to :class:`gpim_jax.split_call.SplitTrainCall`.
 
