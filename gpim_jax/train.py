@@ -3,7 +3,9 @@
 Host code only logs, evaluates and checkpoints between calls; all learning happens inside
 ``make_train_call``'s ``lax.scan`` of ``train_step`` or, on a GPU, inside the two programs of
 ``gpim_jax.split_call`` (Steps I-II and Step III, compiled at once: the first call waits about
-the longer compile instead of their sum), dispatched once per train step.
+the longer compile instead of their sum), dispatched once per train step. A fresh run compiles
+its train call from the state's shapes on a second thread while the state's init compiles and
+runs (``compile_in_background``).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Optional
@@ -45,6 +48,39 @@ def abstract_state(gpim: GPIM):
     )
 
 
+class compile_in_background:
+    """Compile ``call`` (a :class:`SplitTrainCall` or a jitted train call) ahead of time for
+    states shaped like ``shapes`` on a thread of its own, started now, so that the host's other work
+    (the state's init: its own compile and run) overlaps it; :meth:`result` waits for it."""
+
+    def __init__(self, call, shapes):
+        self.call, self.shapes, self.done = call, shapes, {}
+        self.thread = threading.Thread(target=self._run, name="gpim-compile-train-call", daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            if isinstance(self.call, SplitTrainCall):
+                self.done["compiled"] = self.call.compile(self.shapes)
+            else:
+                self.done["compiled"] = self.call.trace(self.shapes).lower().compile()
+        except BaseException as e:  # re-raised by result(), on the caller's thread
+            self.done["error"] = e
+
+    def result(self, state):
+        """The compiled call, for ``state``: compiled again from ``state`` itself if its leaves'
+        shapes or dtypes are not those it was compiled for."""
+        self.thread.join()
+        if "error" in self.done:
+            raise self.done["error"]
+        avals = lambda t: [(x.shape, x.dtype, bool(getattr(x, "weak_type", False)))  # noqa: E731
+                           for x in jax.tree_util.tree_leaves(t)]
+        same_tree = jax.tree_util.tree_structure(state) == jax.tree_util.tree_structure(self.shapes)
+        if not same_tree or avals(state) != avals(self.shapes):
+            return self.call.compile(state) if isinstance(self.call, SplitTrainCall) else self.call
+        return self.done["compiled"]
+
+
 def load_run(run_dir: str | Path, step: Optional[int] = None):
     """``(gpim, state)`` of a run directory's latest (or given) checkpoint."""
     config = checkpoint.read_config(Path(run_dir))
@@ -63,14 +99,18 @@ def _fmt(x: float) -> str:
 
 
 def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None,
-          split_call: Optional[bool] = None, rollout_options: Optional[dict] = None) -> dict:
+          split_call: Optional[bool] = None, rollout_options: Optional[dict] = None,
+          overlap_compile: bool = True) -> dict:
     """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
     ``curve.png`` under ``run_dir``; returns the summary. ``split_call``: each train step as two
     programs compiled at once (:class:`gpim_jax.split_call.SplitTrainCall`) instead of one scan of
     ``steps_per_call`` steps; default on where JAX runs on an accelerator without data
     parallelism (on CPU the one program: the same steps, up to float noise). ``rollout_options``:
     the split call's rollout program's own XLA options (the command line passes
-    :func:`gpim_jax.xla_flags.rollout_gpu_options`)."""
+    :func:`gpim_jax.xla_flags.rollout_gpu_options`). ``overlap_compile``: a fresh run (not a
+    resume, not with data parallelism) compiles the train call from the state's shapes on a second
+    thread while the state's init compiles and runs (:class:`compile_in_background`); the same
+    program either way."""
     log = log or (lambda line: print(line, flush=True))
     run_dir = Path(run_dir)
     gpim = build(config)
@@ -86,20 +126,24 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
             f"run directory {run_dir} already holds checkpoints; pass --resume or choose another --run-dir"
         )
 
-    if resume:
-        state = checkpoint.restore(run_dir, abstract_state(gpim))
-        log(f"resumed {run_dir} at train step {int(state.train_steps)} ({int(state.env_steps)} env steps)")
-    else:
-        state = init_state(config, gpim.env)
-    # the resolved shard count is saved: a resume elsewhere keeps the run's buffer layout
-    checkpoint.write_config(run_dir, dataclasses.replace(config, data_shards=gpim.num_shards))
-
     if split_call is None:  # on a GPU without data parallelism (there the compile is the wait)
         split_call = gpim.mesh is None and jax.default_backend() != "cpu"
     if split_call:  # Steps I-II and Step III as two programs, compiled at once (gpim_jax/split_call.py)
         call = SplitTrainCall(config, gpim.env, gpim=gpim, rollout_options=rollout_options)
     else:  # one program: a lax.scan of steps_per_call train steps (with data parallelism, SPMD)
         call = make_train_call(config, gpim.env)
+
+    t_start = time.time()
+    compiling = None
+    if resume:  # (a bad checkpoint is refused here, before anything compiles)
+        state = checkpoint.restore(run_dir, abstract_state(gpim))
+        log(f"resumed {run_dir} at train step {int(state.train_steps)} ({int(state.env_steps)} env steps)")
+    else:  # the train call compiles from the state's shapes while the state's init compiles and runs
+        if overlap_compile and gpim.mesh is None:
+            compiling = compile_in_background(call, abstract_state(gpim))
+        state = init_state(config, gpim.env)
+    # the resolved shard count is saved: a resume elsewhere keeps the run's buffer layout
+    checkpoint.write_config(run_dir, dataclasses.replace(config, data_shards=gpim.num_shards))
     evaluate = make_evaluate(gpim)
     evaluate_skills = make_evaluate_skills(gpim, config.num_eval_goals)
     tasks = None if gpim.trajectory_goals else eval_goal_tasks(gpim)  # trajectory runs score Δr (metric II)
@@ -126,9 +170,10 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
                 out[f"{prefix}_success"] = float(r["success"].mean())
         return out
 
-    t_start = time.time()
-    if isinstance(call, SplitTrainCall):
-        call = call.compile(state)  # (the first call's time below includes it, as a jit's first call does)
+    if compiling is not None:  # (the first call's time below includes the wait, as a jit's first call does)
+        call = compiling.result(state)
+    elif isinstance(call, SplitTrainCall):
+        call = call.compile(state)
     t_first = None
     start_steps = int(state.env_steps)
     eval_dist = float("nan")
@@ -175,7 +220,8 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
             "env_steps": int(state.env_steps),
             "wall_s": round(now - t_start, 1),
             "env_steps_per_s": round(sps, 1),
-            "first_call_s": round(t_first - t_start, 2),  # compile (or a cache load) + the first call
+            # the state's init or restore, the compile (or a cache load) beside it, the first call
+            "first_call_s": round(t_first - t_start, 2),
             "eval_distance": eval_dist,
             # Δr of the training rollouts, mean over the last (up to) 20 train steps
             "delta_r_train": float(np.mean(recent_dr[-max(1, 20 // config.steps_per_call):])),

@@ -158,3 +158,47 @@ def test_training_run_with_the_split_call_and_its_resume(tmp_path):
     more = dataclasses.replace(cfg, total_env_steps=2 * cfg.total_env_steps)
     resumed = train(more, run, resume=True, split_call=False, log=lambda _: None)
     assert resumed["env_steps"] == 2 * cfg.total_env_steps and resumed["resumed_from_env_steps"] == cfg.total_env_steps
+
+
+@pytest.mark.parametrize("split", [False, True])
+def test_a_fresh_run_compiles_its_train_call_beside_the_init(tmp_path, monkeypatch, split):
+    """``train`` compiles the train call from the state's shapes on its own thread while the
+    state's init compiles and runs; the run is the one it is without that overlap."""
+    from gpim_jax.train import train
+
+    threads = []
+    orig_start = threading.Thread.start
+
+    def spy(self):
+        threads.append(self.name)
+        return orig_start(self)
+
+    monkeypatch.setattr(threading.Thread, "start", spy)
+    cfg = tiny_config()
+    a = train(cfg, tmp_path / "overlap", split_call=split, log=lambda _: None)
+    monkeypatch.undo()
+    assert "gpim-compile-train-call" in threads
+    b = train(cfg, tmp_path / "sequential", split_call=split, overlap_compile=False, log=lambda _: None)
+    assert a["env_steps"] == b["env_steps"] == cfg.total_env_steps
+    for k in ("delta_r_train", "eval_distance"):
+        assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-9)
+
+
+def test_background_compile_falls_back_for_a_state_of_other_shapes():
+    from gpim_jax.train import compile_in_background
+
+    env = make_env("nav2d")
+    cfg = tiny_config(steps_per_call=1)
+    state = init_state(cfg, env)
+    wrong = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
+    wrong = wrong.replace(env_steps=jax.ShapeDtypeStruct((), np.int16))  # the state's is int32
+    call = make_train_call(cfg, env)
+    got = compile_in_background(call, wrong).result(state)
+    assert got is call  # the jitted call itself: it compiles for the real state at its first call
+    ref, _ = make_train_call(cfg, env)(init_state(cfg, env))
+    out, _ = got(state)
+    _assert_trees_close(ref, out)
+    # a compile that fails on the thread raises on the caller's, at result()
+    split = SplitTrainCall(cfg, env, rollout_options={"xla_no_such_option_here": True})
+    with pytest.raises(Exception, match="No such compile option"):
+        compile_in_background(split, wrong).result(state)
