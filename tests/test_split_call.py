@@ -18,6 +18,19 @@ def _leaves(tree):
     return [np.asarray(x) for x in jax.tree_util.tree_leaves(tree)]
 
 
+def _started_threads(monkeypatch) -> list:
+    """The names of the threads started from now on (until ``monkeypatch.undo()``)."""
+    names = []
+    orig_start = threading.Thread.start
+
+    def spy(self):
+        names.append(self.name)
+        return orig_start(self)
+
+    monkeypatch.setattr(threading.Thread, "start", spy)
+    return names
+
+
 def _assert_trees_close(a, b):
     ta, tb = jax.tree_util.tree_structure(a), jax.tree_util.tree_structure(b)
     assert ta == tb
@@ -66,14 +79,7 @@ def test_ahead_of_time_compile_runs_the_same_steps_and_times_both_programs(monke
     cfg = tiny_config(steps_per_call=1)
     state = init_state(cfg, env)
     split = SplitTrainCall(cfg, env)
-    threads = []
-    orig_start = threading.Thread.start
-
-    def spy(self):
-        threads.append(self.name)
-        return orig_start(self)
-
-    monkeypatch.setattr(threading.Thread, "start", spy)
+    threads = _started_threads(monkeypatch)
     compiled = split.compile(jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state))
     monkeypatch.undo()
     assert "gpim-compile-rollout" in threads  # Steps I-II's program compiled on its own thread
@@ -166,14 +172,7 @@ def test_a_fresh_run_compiles_its_train_call_beside_the_init(tmp_path, monkeypat
     state's init compiles and runs; the run is the one it is without that overlap."""
     from gpim_jax.train import train
 
-    threads = []
-    orig_start = threading.Thread.start
-
-    def spy(self):
-        threads.append(self.name)
-        return orig_start(self)
-
-    monkeypatch.setattr(threading.Thread, "start", spy)
+    threads = _started_threads(monkeypatch)
     cfg = tiny_config()
     a = train(cfg, tmp_path / "overlap", split_call=split, log=lambda _: None)
     monkeypatch.undo()
