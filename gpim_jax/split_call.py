@@ -37,6 +37,33 @@ from envs.base import GoalEnv
 from gpim_jax.config import ConfigError, GPIMConfig
 
 
+class Background:
+    """``fn()`` on a daemon thread named ``name``, started now; :meth:`result` waits for it and
+    returns its value, or raises its error on the caller's thread."""
+
+    def __init__(self, fn: Callable[[], Any], name: str):
+        self._out: dict = {}
+        self.thread = threading.Thread(target=self._run, args=(fn,), name=name, daemon=True)
+        self.thread.start()
+
+    def _run(self, fn):
+        try:
+            self._out["value"] = fn()
+        except BaseException as e:  # re-raised by result()
+            self._out["error"] = e
+
+    def result(self):
+        self.thread.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        return self._out["value"]
+
+
+def _timed(fn: Callable[[], Any]):
+    t = time.perf_counter()
+    return fn(), time.perf_counter() - t
+
+
 def _mean_over_steps(metrics: list) -> dict:
     return jax.tree_util.tree_map(lambda *m: jnp.mean(jnp.stack(m), 0), *metrics)
 
@@ -87,32 +114,19 @@ class SplitTrainCall:
         t0 = time.perf_counter()
         traced_rollout = self.rollout.trace(state)
         lowered_rollout = traced_rollout.lower()
-        done: dict = {}
-
-        def compile_rollout():
-            t = time.perf_counter()
-            try:
-                done["rollout"] = lowered_rollout.compile()
-            except BaseException as e:  # re-raised on the main thread
-                done["error"] = e
-            done["rollout_xla_s"] = time.perf_counter() - t
-
-        worker = threading.Thread(target=compile_rollout, name="gpim-compile-rollout", daemon=True)
-        worker.start()
+        worker = Background(lambda: _timed(lowered_rollout.compile), "gpim-compile-rollout")
         try:
             state_shape, rollout_shape = traced_rollout.out_info
             lowered_learn = self.learn.trace(state_shape, rollout_shape).lower()
             t_lowered = time.perf_counter()
-            compiled_learn = lowered_learn.compile()
-            learn_xla_s = time.perf_counter() - t_lowered
+            compiled_learn, learn_xla_s = _timed(lowered_learn.compile)
         finally:
-            worker.join()
-        if "error" in done:
-            raise done["error"]
+            worker.thread.join()
+        compiled_rollout, rollout_xla_s = worker.result()
         t1 = time.perf_counter()
         timings = {"lower_s": t_lowered - t0, "compile_s": t1 - t_lowered, "total_s": t1 - t0,
-                   "rollout_xla_s": done["rollout_xla_s"], "learn_xla_s": learn_xla_s}
-        return CompiledSplitCall(self, done["rollout"], compiled_learn, timings)
+                   "rollout_xla_s": rollout_xla_s, "learn_xla_s": learn_xla_s}
+        return CompiledSplitCall(self, compiled_rollout, compiled_learn, timings)
 
 
 class CompiledSplitCall:

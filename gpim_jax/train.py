@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import threading
 import time
 from pathlib import Path
 from typing import Optional
@@ -25,7 +24,7 @@ from envs import env_from_config
 from gpim_jax import checkpoint, parallel
 from gpim_jax.config import GPIMConfig
 from gpim_jax.evaluate import eval_tasks, make_evaluate, make_evaluate_skills
-from gpim_jax.split_call import SplitTrainCall
+from gpim_jax.split_call import Background, SplitTrainCall
 from gpim_jax.train_step import GPIM, GPIMState, init_state, make_train_call
 
 EVAL_KEY_OFFSET = 10_000  # eval goals come from PRNGKey(seed + offset): fixed for a run
@@ -48,37 +47,14 @@ def abstract_state(gpim: GPIM):
     )
 
 
-class compile_in_background:
-    """Compile ``call`` (a :class:`SplitTrainCall` or a jitted train call) ahead of time for
-    states shaped like ``shapes`` on a thread of its own, started now, so that the host's other work
-    (the state's init: its own compile and run) overlaps it; :meth:`result` waits for it."""
-
-    def __init__(self, call, shapes):
-        self.call, self.shapes, self.done = call, shapes, {}
-        self.thread = threading.Thread(target=self._run, name="gpim-compile-train-call", daemon=True)
-        self.thread.start()
-
-    def _run(self):
-        try:
-            if isinstance(self.call, SplitTrainCall):
-                self.done["compiled"] = self.call.compile(self.shapes)
-            else:
-                self.done["compiled"] = self.call.trace(self.shapes).lower().compile()
-        except BaseException as e:  # re-raised by result(), on the caller's thread
-            self.done["error"] = e
-
-    def result(self, state):
-        """The compiled call, for ``state``: compiled again from ``state`` itself if its leaves'
-        shapes or dtypes are not those it was compiled for."""
-        self.thread.join()
-        if "error" in self.done:
-            raise self.done["error"]
-        avals = lambda t: [(x.shape, x.dtype, bool(getattr(x, "weak_type", False)))  # noqa: E731
-                           for x in jax.tree_util.tree_leaves(t)]
-        same_tree = jax.tree_util.tree_structure(state) == jax.tree_util.tree_structure(self.shapes)
-        if not same_tree or avals(state) != avals(self.shapes):
-            return self.call.compile(state) if isinstance(self.call, SplitTrainCall) else self.call
-        return self.done["compiled"]
+def compile_in_background(call, shapes) -> Background:
+    """``call`` (a :class:`SplitTrainCall` or a jitted train call) compiled ahead of time for
+    states shaped like ``shapes`` on a thread of its own, started now, so that the host's other
+    work (the state's init: its own compile and run) overlaps it; ``.result()`` is the compiled
+    call (for a state of other shapes it raises, as any compiled call does)."""
+    if isinstance(call, SplitTrainCall):
+        return Background(lambda: call.compile(shapes), "gpim-compile-train-call")
+    return Background(lambda: call.trace(shapes).lower().compile(), "gpim-compile-train-call")
 
 
 def load_run(run_dir: str | Path, step: Optional[int] = None):
@@ -109,7 +85,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     the split call's rollout program's own XLA options (the command line passes
     :func:`gpim_jax.xla_flags.rollout_gpu_options`). ``overlap_compile``: a fresh run (not a
     resume, not with data parallelism) compiles the train call from the state's shapes on a second
-    thread while the state's init compiles and runs (:class:`compile_in_background`); the same
+    thread while the state's init compiles and runs (:func:`compile_in_background`); the same
     program either way."""
     log = log or (lambda line: print(line, flush=True))
     run_dir = Path(run_dir)
@@ -171,7 +147,7 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
         return out
 
     if compiling is not None:  # (the first call's time below includes the wait, as a jit's first call does)
-        call = compiling.result(state)
+        call = compiling.result()
     elif isinstance(call, SplitTrainCall):
         call = call.compile(state)
     t_first = None

@@ -183,21 +183,16 @@ def test_a_fresh_run_compiles_its_train_call_beside_the_init(tmp_path, monkeypat
         assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-9)
 
 
-def test_background_compile_falls_back_for_a_state_of_other_shapes():
+def test_a_background_compile_raises_its_error_on_the_caller():
     from gpim_jax.train import compile_in_background
 
     env = make_env("nav2d")
     cfg = tiny_config(steps_per_call=1)
-    state = init_state(cfg, env)
-    wrong = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), state)
-    wrong = wrong.replace(env_steps=jax.ShapeDtypeStruct((), np.int16))  # the state's is int32
-    call = make_train_call(cfg, env)
-    got = compile_in_background(call, wrong).result(state)
-    assert got is call  # the jitted call itself: it compiles for the real state at its first call
-    ref, _ = make_train_call(cfg, env)(init_state(cfg, env))
-    out, _ = got(state)
-    _assert_trees_close(ref, out)
-    # a compile that fails on the thread raises on the caller's, at result()
+    shapes = jax.eval_shape(GPIM(cfg, env).init, jax.random.PRNGKey(0))
     split = SplitTrainCall(cfg, env, rollout_options={"xla_no_such_option_here": True})
     with pytest.raises(Exception, match="No such compile option"):
-        compile_in_background(split, wrong).result(state)
+        compile_in_background(split, shapes).result()
+    compiled = compile_in_background(make_train_call(cfg, env), shapes).result()
+    ref, _ = make_train_call(cfg, env)(init_state(cfg, env))
+    out, _ = compiled(init_state(cfg, env))
+    _assert_trees_close(ref, out)
