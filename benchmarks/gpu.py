@@ -121,6 +121,9 @@ class Settings:
     # --rollout-options sets the rollout's to the command line's (gpim_jax.xla_flags.rollout_gpu_options)
     rollout_options: str = "{}"
     learn_options: str = "{}"
+    # the rollout program's random draws lowered to JAX's threefry kernel (SplitTrainCall's
+    # rollout_threefry_kernel; gpim_jax.xla_flags.threefry_kernel_lowering)
+    rollout_threefry_kernel: bool = False
     out: str = "benchmarks/results.json"
 
     @staticmethod
@@ -421,7 +424,8 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
 
         split = SplitTrainCall(config, env, num_steps=1, gpim=gpim,
                                rollout_options=json_object(s.rollout_options, "--rollout-options"),
-                               learn_options=json_object(s.learn_options, "--learn-options"))
+                               learn_options=json_object(s.learn_options, "--learn-options"),
+                               rollout_threefry_kernel=s.rollout_threefry_kernel)
         compiled = split.compile(state)
         split_timings = compiled.timings
         lower_s, compile_s = split_timings["lower_s"], split_timings["compile_s"]
@@ -471,6 +475,7 @@ def measure_gpim(s: Settings, n: int, goal_render: str, updates_per_step: Option
         "split_call": bool(s.split_call), "split_timings": split_timings,
         "rollout_options": json.loads(s.rollout_options) if s.split_call else None,
         "learn_options": json.loads(s.learn_options) if s.split_call else None,
+        "rollout_threefry_kernel": s.rollout_threefry_kernel if s.split_call else None,
         "call_s": times, "steady_call_s": steady_t, "steady_from": steady_from,
         "env_steps_per_s": per_call / steady_t,
         "sac_updates_per_s_per_policy": updates_per_step / steady_t,
@@ -785,11 +790,14 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Settings:
 def main(argv: Optional[Sequence[str]] = None) -> dict:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--xla-defaults" in argv:  # before parse_args, whose jax.default_backend() starts the backend
-        from gpim_jax.xla_flags import apply_gpu_defaults, rollout_gpu_options
+        from gpim_jax.xla_flags import apply_gpu_defaults, rollout_gpu_options, rollout_gpu_threefry_kernel
 
         apply_gpu_defaults()  # every row of this process runs under them (recorded: device.xla_flags)
         if not any(a.split("=", 1)[0] == "--rollout-options" for a in argv):  # the CLI's, as the CLI does
             argv += ["--rollout-options", json.dumps(rollout_gpu_options())]
+        if rollout_gpu_threefry_kernel() and not any(
+                a in ("--rollout-threefry-kernel", "--no-rollout-threefry-kernel") for a in argv):
+            argv += ["--rollout-threefry-kernel"]
     if "--combine" in argv:
         return combine_main(argv)
     s = parse_args(argv)

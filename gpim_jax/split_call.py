@@ -35,6 +35,7 @@ import jax.numpy as jnp
 
 from envs.base import GoalEnv
 from gpim_jax.config import ConfigError, GPIMConfig
+from gpim_jax.xla_flags import threefry_kernel_lowering
 
 
 class Background:
@@ -75,7 +76,8 @@ class SplitTrainCall:
     :meth:`compile` compiles both ahead of time at once and returns the ready call."""
 
     def __init__(self, config: GPIMConfig, env: GoalEnv, num_steps: Optional[int] = None, gpim=None,
-                 rollout_options: Optional[dict] = None, learn_options: Optional[dict] = None):
+                 rollout_options: Optional[dict] = None, learn_options: Optional[dict] = None,
+                 rollout_threefry_kernel: bool = False):
         from gpim_jax.train_step import GPIM
 
         self.steps = config.steps_per_call if num_steps is None else num_steps
@@ -88,6 +90,8 @@ class SplitTrainCall:
         # debug options by name, on top of XLA_FLAGS); None or {}: XLA_FLAGS' settings only
         self.rollout_options = dict(rollout_options or {})
         self.learn_options = dict(learn_options or {})
+        # the rollout's random draws lowered to JAX's threefry kernel (xla_flags.threefry_kernel_lowering)
+        self.rollout_threefry_kernel = bool(rollout_threefry_kernel)
         self.rollout = jax.jit(self.gpim.rollout_phase, donate_argnums=0,
                                compiler_options=self.rollout_options or None)
         self.learn = jax.jit(self.gpim.learn_phase, donate_argnums=0,
@@ -102,8 +106,12 @@ class SplitTrainCall:
             metrics.append(m)
         return state, (metrics[0] if self.steps == 1 else self.mean(metrics))
 
+    def _rollout_dispatch(self, state):
+        with threefry_kernel_lowering(self.rollout_threefry_kernel):  # (JAX traces under it on a cache miss)
+            return self.rollout(state)
+
     def __call__(self, state):
-        return self._run(self.rollout, self.learn, state)
+        return self._run(self._rollout_dispatch, self.learn, state)
 
     def compile(self, state: Any) -> "CompiledSplitCall":
         """Both programs compiled ahead of time for states shaped like ``state`` (arrays or
@@ -112,8 +120,9 @@ class SplitTrainCall:
         update loop. The returned call's ``timings`` holds the parts' seconds (``lower_s``: until both
         are lowered; ``compile_s``: from then until both are compiled; each program's own ``*_xla_s``)."""
         t0 = time.perf_counter()
-        traced_rollout = self.rollout.trace(state)
-        lowered_rollout = traced_rollout.lower()
+        with threefry_kernel_lowering(self.rollout_threefry_kernel):
+            traced_rollout = self.rollout.trace(state)
+            lowered_rollout = traced_rollout.lower()
         worker = Background(lambda: _timed(lowered_rollout.compile), "gpim-compile-rollout")
         try:
             state_shape, rollout_shape = traced_rollout.out_info

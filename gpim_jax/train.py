@@ -76,14 +76,16 @@ def _fmt(x: float) -> str:
 
 def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=None,
           split_call: Optional[bool] = None, rollout_options: Optional[dict] = None,
-          overlap_compile: bool = True) -> dict:
+          overlap_compile: bool = True, rollout_threefry_kernel: bool = False) -> dict:
     """Train GPIM; writes ``config.json``, checkpoints, ``history.jsonl``, ``summary.json`` and
     ``curve.png`` under ``run_dir``; returns the summary. ``split_call``: each train step as two
     programs compiled at once (:class:`gpim_jax.split_call.SplitTrainCall`) instead of one scan of
     ``steps_per_call`` steps; default on where JAX runs on an accelerator without data
     parallelism (on CPU the one program: the same steps, up to float noise). ``rollout_options``:
     the split call's rollout program's own XLA options (the command line passes
-    :func:`gpim_jax.xla_flags.rollout_gpu_options`). ``overlap_compile``: a fresh run (not a
+    :func:`gpim_jax.xla_flags.rollout_gpu_options`); ``rollout_threefry_kernel``: its random draws
+    lowered to JAX's threefry kernel (the command line passes
+    :func:`gpim_jax.xla_flags.rollout_gpu_threefry_kernel`). ``overlap_compile``: a fresh run (not a
     resume, not with data parallelism) compiles the train call from the state's shapes on a second
     thread while the state's init compiles and runs (:func:`compile_in_background`); the same
     program either way."""
@@ -105,7 +107,8 @@ def train(config: GPIMConfig, run_dir: str | Path, resume: bool = False, log=Non
     if split_call is None:  # on a GPU without data parallelism (there the compile is the wait)
         split_call = gpim.mesh is None and jax.default_backend() != "cpu"
     if split_call:  # Steps I-II and Step III as two programs, compiled at once (gpim_jax/split_call.py)
-        call = SplitTrainCall(config, gpim.env, gpim=gpim, rollout_options=rollout_options)
+        call = SplitTrainCall(config, gpim.env, gpim=gpim, rollout_options=rollout_options,
+                              rollout_threefry_kernel=rollout_threefry_kernel)
     else:  # one program: a lax.scan of steps_per_call train steps (with data parallelism, SPMD)
         call = make_train_call(config, gpim.env)
 

@@ -84,6 +84,7 @@ ask for it do.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 from typing import MutableMapping, Optional
@@ -97,6 +98,7 @@ GPU_FLAGS = (
 )
 # the split call's rollout program's own XLA options on a GPU (session 60; see the module's text)
 ROLLOUT_GPU_OPTIONS = {"xla_gpu_enable_triton_gemm": False, "xla_gpu_autotune_level": 0}
+ROLLOUT_THREEFRY_KERNEL = True  # the rollout program's random draws as JAX's threefry kernel (session 61)
 _CUDA_PLUGINS = ("jax_cuda13_plugin", "jax_cuda12_plugin", "jax_plugins.xla_cuda13", "jax_plugins.xla_cuda12")
 
 
@@ -146,3 +148,28 @@ def rollout_gpu_options(environ: Optional[MutableMapping[str, str]] = None,
         return {}
     own = {f.split("=", 1)[0].lstrip("-") for f in env.get("XLA_FLAGS", "").split()}
     return {k: v for k, v in ROLLOUT_GPU_OPTIONS.items() if k not in own}
+
+
+def rollout_gpu_threefry_kernel(environ: Optional[MutableMapping[str, str]] = None,
+                                has_cuda: Optional[bool] = None) -> bool:
+    """Whether the command line lowers the split call's rollout program with JAX's threefry kernel
+    (:data:`ROLLOUT_THREEFRY_KERNEL`): where the GPU defaults apply (a CUDA jax, not
+    ``GPIM_XLA_DEFAULTS=0``) and the user's ``JAX_THREEFRY_GPU_KERNEL_LOWERING`` does not set it
+    (then the user's setting holds for every program)."""
+    env = os.environ if environ is None else environ
+    if env.get("GPIM_XLA_DEFAULTS", "1") == "0" or "JAX_THREEFRY_GPU_KERNEL_LOWERING" in env:
+        return False
+    return ROLLOUT_THREEFRY_KERNEL and (has_cuda_plugin() if has_cuda is None else has_cuda)
+
+
+def threefry_kernel_lowering(on: bool = True):
+    """A ``with`` block (this thread only) in which JAX lowers each threefry hash, on a GPU, to one
+    call of its CUDA kernel instead of twenty unrolled rounds of integer ops
+    (``jax_threefry_gpu_kernel_lowering``); the same random bits either way, and no effect off a GPU.
+    ``on=False``: a block that changes nothing. The setting is part of JAX's trace and jit cache keys.
+    JAX exposes no public context manager for it, so this reads ``jax._src.config``."""
+    if not on:
+        return contextlib.nullcontext()
+    from jax._src import config as jax_config
+
+    return jax_config.threefry_gpu_kernel_lowering(True)

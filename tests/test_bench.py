@@ -94,19 +94,22 @@ def test_cli_defaults():
     assert parse_args([]).rollout_options == parse_args([]).learn_options == "{}"
 
 
-def test_xla_defaults_give_the_rollout_the_command_lines_options(monkeypatch):
+def test_xla_defaults_give_the_rollout_the_command_lines_settings(monkeypatch):
     import benchmarks.gpu as gpu
     from gpim_jax import xla_flags
 
     seen = []
     monkeypatch.setattr(xla_flags, "apply_gpu_defaults", lambda environ=None: "")
     monkeypatch.setattr(xla_flags, "rollout_gpu_options", lambda: {"xla_gpu_autotune_level": 0})
+    monkeypatch.setattr(xla_flags, "rollout_gpu_threefry_kernel", lambda: True)
     monkeypatch.setattr(gpu, "run_benchmark", lambda s, log=None: seen.append(s) or {})
     monkeypatch.setattr(gpu, "format_table", lambda r: "")
     gpu.main(["--xla-defaults", "--out", "/dev/null"])
-    gpu.main(["--xla-defaults", "--rollout-options", "{}", "--out", "/dev/null"])  # given: kept
+    gpu.main(["--xla-defaults", "--rollout-options", "{}", "--no-rollout-threefry-kernel",
+              "--out", "/dev/null"])  # given: kept
     gpu.main(["--out", "/dev/null"])  # no GPU defaults: none
     assert [s.rollout_options for s in seen] == ['{"xla_gpu_autotune_level": 0}', "{}", "{}"]
+    assert [s.rollout_threefry_kernel for s in seen] == [True, False, False]
 
 
 TINY = dict(

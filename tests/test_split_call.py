@@ -196,3 +196,33 @@ def test_a_background_compile_raises_its_error_on_the_caller():
     ref, _ = make_train_call(cfg, env)(init_state(cfg, env))
     out, _ = compiled(init_state(cfg, env))
     _assert_trees_close(ref, out)
+
+
+def test_the_rollout_alone_traces_under_the_threefry_kernel(monkeypatch):
+    """``rollout_threefry_kernel``: the rollout program traces (so lowers) with JAX's threefry
+    kernel on, the update loop with it off, both ahead of time and at a call's first dispatch; the
+    steps are those of the one-program call (off a GPU the setting lowers nothing differently)."""
+    from jax._src import config as jax_config
+
+    env = make_env("nav2d")
+    cfg = tiny_config(steps_per_call=1)
+    seen = []
+
+    def spy(phase):
+        def traced(*args):
+            seen.append((phase.__name__, jax_config.threefry_gpu_kernel_lowering.value))
+            return phase(*args)
+        return traced
+
+    for ahead in (True, False):
+        seen.clear()
+        split = SplitTrainCall(cfg, env, rollout_threefry_kernel=True)
+        split.rollout = jax.jit(spy(split.gpim.rollout_phase), donate_argnums=0)
+        split.learn = jax.jit(spy(split.gpim.learn_phase), donate_argnums=0)
+        call = split.compile(jax.eval_shape(split.gpim.init, jax.random.PRNGKey(0))) if ahead else split
+        a, ma = call(init_state(cfg, env))
+        assert seen == [("rollout_phase", True), ("learn_phase", False)]
+        assert not jax_config.threefry_gpu_kernel_lowering.value
+    b, mb = make_train_call(cfg, env)(init_state(cfg, env))
+    _assert_trees_close(a, b)
+    _assert_trees_close(ma, mb)

@@ -45,6 +45,19 @@ def test_cli_applies_them_first(monkeypatch):
     assert calls == ["flags", "train"]
 
 
+def test_cli_gives_train_the_rollout_settings(monkeypatch, tmp_path):
+    import importlib
+
+    train_mod = importlib.import_module("gpim_jax.train")  # (the package's `train` is the function)
+
+    seen = {}
+    monkeypatch.setattr(xla_flags, "rollout_gpu_options", lambda: {"xla_gpu_autotune_level": 0})
+    monkeypatch.setattr(xla_flags, "rollout_gpu_threefry_kernel", lambda: True)
+    monkeypatch.setattr(train_mod, "train", lambda cfg, out, **kw: seen.update(kw) or {})
+    cli._train(["--env", "nav2d", "--run-dir", str(tmp_path / "run")])
+    assert seen["rollout_options"] == {"xla_gpu_autotune_level": 0} and seen["rollout_threefry_kernel"] is True
+
+
 def test_this_jaxlib_knows_every_flag():
     """XLA aborts the process on a flag it does not know (``Unknown flag in XLA_FLAGS``); the GPU
     flags are parsed on every backend, so the CPU jaxlib checks their names (a misspelt flag fails)."""
@@ -92,3 +105,38 @@ def test_this_jaxlib_knows_the_rollout_options():
     assert float(lowered.compile(ROLLOUT_GPU_OPTIONS)(jnp.ones((8, 8)))[0, 0]) == 8.0
     with pytest.raises(Exception, match="No such compile option"):
         lowered.compile({"xla_gpu_enable_triton_gemms": False})
+
+
+def test_rollout_gpu_threefry_kernel(monkeypatch):
+    from gpim_jax.xla_flags import ROLLOUT_THREEFRY_KERNEL, rollout_gpu_threefry_kernel
+
+    assert ROLLOUT_THREEFRY_KERNEL is True
+    assert rollout_gpu_threefry_kernel({}, has_cuda=True) is True
+    assert rollout_gpu_threefry_kernel({}, has_cuda=False) is False
+    assert rollout_gpu_threefry_kernel({"GPIM_XLA_DEFAULTS": "0"}, has_cuda=True) is False
+    # the user's own JAX setting holds for every program
+    assert rollout_gpu_threefry_kernel({"JAX_THREEFRY_GPU_KERNEL_LOWERING": "0"}, has_cuda=True) is False
+    monkeypatch.setattr(xla_flags, "has_cuda_plugin", lambda: False)
+    assert rollout_gpu_threefry_kernel({}) is False
+
+
+def test_threefry_kernel_lowering_lowers_draws_to_the_cuda_kernel():
+    """Inside the block JAX lowers a draw for CUDA to its threefry kernel (one custom call) instead
+    of the unrolled rounds; outside, and with ``on=False``, it does not; the block is undone after."""
+    import jax
+
+    from gpim_jax.xla_flags import threefry_kernel_lowering
+
+    def cuda_text():
+        f = jax.jit(lambda k: jax.random.normal(k, (16,)))
+        return f.trace(jax.random.PRNGKey(0)).lower(lowering_platforms=("cuda",)).as_text()
+
+    before = cuda_text()
+    with threefry_kernel_lowering():
+        inside = cuda_text()
+    with threefry_kernel_lowering(False):
+        off = cuda_text()
+    after = cuda_text()
+    assert "custom_call @cu_threefry2x32" in inside and "shift_left" not in inside
+    for text in (before, off, after):
+        assert "shift_left" in text and "cu_threefry" not in text
