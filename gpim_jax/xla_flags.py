@@ -75,6 +75,18 @@ raw MJX (1.090 s a call).
 :func:`rollout_gpu_options` gives them where the GPU flags apply; the command line and the
 benchmarks pass them to :class:`gpim_jax.split_call.SplitTrainCall`.
 
+The rollout program also traces with JAX's threefry kernel (:data:`ROLLOUT_THREEFRY_KERNEL`;
+:func:`threefry_kernel_lowering` around its trace only). Each of its random draws is then one
+CUDA kernel call instead of twenty unrolled rounds of integer ops, which were ~10% of its HLO. The
+bits are the same. The update loop keeps the unrolled rounds; with the kernel there too, session
+55's call took 54% longer.
+Measured (session 61, ``benchmarks/s61/README.md``):
+- The rollout program alone at N = 2048 state, one slow H200 host: XLA compile 13.6 / 16.5 s
+  against 16.3 / 17.5 s, steady rollout 1.111 / 1.122 s against 1.114 / 1.120 s.
+- Cold split-call rows, each in its own process: 38.1 s against 39.6 s there. On another H200,
+  26.1 against 26.7 s (128 image) and 27.4 against 28.0 s (1024 image), the calls −0.5% to +1.6%.
+:func:`rollout_gpu_threefry_kernel` says where the command line turns it on.
+
 XLA reads ``XLA_FLAGS`` when JAX first creates its backend, so :func:`apply_gpu_defaults` must run
 before the first computation. It changes nothing where no CUDA plugin of JAX is installed, where
 the user's ``XLA_FLAGS`` already sets a flag (for that flag), or with ``GPIM_XLA_DEFAULTS=0``. The library

@@ -6,6 +6,7 @@
 # PART=call2 (~500 s): cold rows, each alone in its own process, of the new GPU default (K: the
 #   rollout's threefry kernel on, as --xla-defaults now sets it) and of D (--no-rollout-threefry-kernel):
 #   K state 2048; D, K image 128; D, K image 1024; K state 1024
+# PART=p1 (~380 s): P1-P4 at 2048 under the new default in one process (benchmarks.gpu, every part)
 # PART=rows: rows given as ROWS="tag mode n [extra benchmarks.gpu args];..." (typed per call)
 . benchmarks/device_setup.sh
 grep -m1 "model name" /proc/cpuinfo
@@ -33,6 +34,10 @@ case ${PART:-call1} in
   call2)
     krow 3_K_s2048 state 2048; krow 4_D_i128 image 128 --no-rollout-threefry-kernel; krow 5_K_i128 image 128
     krow 6_D_i1024 image 1024 --no-rollout-threefry-kernel; krow 7_K_i1024 image 1024; krow 8_K_s1024 state 1024;;
+  p1)
+    timeout 560 python3 -m benchmarks.gpu --xla-defaults --envs 2048 --goal-modes state,image --time-budget-s 480 \
+      --out $OUT/p1_2048.json > $OUT/p1_2048.txt 2>&1
+    echo rc=$?; grep -E "^\| |P[1-4]" $OUT/p1_2048.txt; tail -n 40 $OUT/p1_2048.txt > $OUT/p1_2048.tail; rm $OUT/p1_2048.txt;;
   rows)
     IFS=';' read -ra R <<< "$ROWS"
     for r in "${R[@]}"; do eval "krow $r"; done;;
