@@ -45,7 +45,8 @@ run that is killed keeps what it measured. On a CPU-only JAX the defaults are a 
 ``--xla-defaults``: every row of the process (brax SAC's too) runs under the XLA flags that
 ``python -m gpim_jax`` sets on a GPU (``gpim_jax/xla_flags.py``: CUDA graphs as DAGs, the update
 loop inside the graph), and the split call's rollout program under the command line's own options
-for it (``rollout_gpu_options``) unless ``--rollout-options`` gives others. XLA flags hold per process, so GPIM with them against brax SAC without
+for it (``rollout_gpu_options``) unless ``--rollout-options`` gives others, with its random draws as
+JAX's threefry kernel (``--rollout-threefry-kernel``) unless ``--no-rollout-threefry-kernel``. XLA flags hold per process, so GPIM with them against brax SAC without
 them takes two processes (``--parts gpim --xla-defaults``, then ``--parts sac``), and
 ``--combine A.json B.json --out C.json`` (no run; ``A.json:ROW,...`` keeps only those rows) puts
 their rows in one table with the ratios; it refuses runs of other settings or from another GPU

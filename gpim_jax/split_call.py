@@ -18,7 +18,9 @@ them: each returns device arrays the next one takes).
 Each program may take XLA compile options of its own (``rollout_options`` / ``learn_options``,
 XLA's debug options by name on top of ``XLA_FLAGS``). On a GPU the command line compiles the
 rollout's without GEMM autotuning (:data:`gpim_jax.xla_flags.ROLLOUT_GPU_OPTIONS`: that program is
-the compile's longest path, and its GEMMs are a small part of its run time).
+the compile's longest path, and its GEMMs are a small part of its run time), and traces it with
+JAX's threefry kernel (``rollout_threefry_kernel``: each random draw one CUDA kernel call instead of
+twenty unrolled rounds of integer ops, the same bits; :data:`gpim_jax.xla_flags.ROLLOUT_THREEFRY_KERNEL`).
 
 Not with data parallelism (``config.data_parallel``): its one SPMD program is
 ``make_train_call``'s.

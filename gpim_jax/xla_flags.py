@@ -148,15 +148,20 @@ def apply_gpu_defaults(environ: Optional[MutableMapping[str, str]] = None) -> st
     return new
 
 
+def _rollout_defaults_apply(env: MutableMapping[str, str], has_cuda: Optional[bool]) -> bool:
+    """Whether the rollout program's GPU defaults apply: a CUDA jax, not ``GPIM_XLA_DEFAULTS=0``."""
+    if env.get("GPIM_XLA_DEFAULTS", "1") == "0":
+        return False
+    return has_cuda_plugin() if has_cuda is None else has_cuda
+
+
 def rollout_gpu_options(environ: Optional[MutableMapping[str, str]] = None,
                         has_cuda: Optional[bool] = None) -> dict:
     """:data:`ROLLOUT_GPU_OPTIONS` less any option the user's ``XLA_FLAGS`` sets itself (the user's
     setting wins, for every program); ``{}`` without a CUDA plugin of JAX or with
     ``GPIM_XLA_DEFAULTS=0``."""
     env = os.environ if environ is None else environ
-    if env.get("GPIM_XLA_DEFAULTS", "1") == "0":
-        return {}
-    if not (has_cuda_plugin() if has_cuda is None else has_cuda):
+    if not _rollout_defaults_apply(env, has_cuda):
         return {}
     own = {f.split("=", 1)[0].lstrip("-") for f in env.get("XLA_FLAGS", "").split()}
     return {k: v for k, v in ROLLOUT_GPU_OPTIONS.items() if k not in own}
@@ -169,9 +174,9 @@ def rollout_gpu_threefry_kernel(environ: Optional[MutableMapping[str, str]] = No
     ``GPIM_XLA_DEFAULTS=0``) and the user's ``JAX_THREEFRY_GPU_KERNEL_LOWERING`` does not set it
     (then the user's setting holds for every program)."""
     env = os.environ if environ is None else environ
-    if env.get("GPIM_XLA_DEFAULTS", "1") == "0" or "JAX_THREEFRY_GPU_KERNEL_LOWERING" in env:
+    if "JAX_THREEFRY_GPU_KERNEL_LOWERING" in env:
         return False
-    return ROLLOUT_THREEFRY_KERNEL and (has_cuda_plugin() if has_cuda is None else has_cuda)
+    return ROLLOUT_THREEFRY_KERNEL and _rollout_defaults_apply(env, has_cuda)
 
 
 def threefry_kernel_lowering(on: bool = True):

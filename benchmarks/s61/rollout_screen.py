@@ -48,7 +48,7 @@ def main(argv=None) -> list:
     p.add_argument("--envs", type=int, default=2048)
     p.add_argument("--goal-mode", default="state", choices=("state", "image"))
     p.add_argument("--variants", default="base,K,CG,ED,base,K")
-    p.add_argument("--run", action="store_true", help="time 3 steady calls of each variant that keeps the physics")
+    p.add_argument("--run", action="store_true", help="time 4 calls (steady: the fastest of the last 3) of each variant that keeps the physics")
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
     variants = a.variants.split(",")
@@ -65,7 +65,7 @@ def main(argv=None) -> list:
 
     options = rollout_gpu_options()
     s = Settings()  # benchmarks.gpu's GPIM row at this N and goal mode (its UTD: 0.5)
-    rows, states = [], {}
+    rows, state = [], None  # (one init state serves every variant that keeps the physics)
     for i, v in enumerate(variants):
         env = make_env_for(v)
         cfg = gpim_config(s, a.envs, a.goal_mode, int(s.utd * a.envs * env.episode_length))
@@ -84,14 +84,14 @@ def main(argv=None) -> list:
                "lower_s": t2 - t1, "xla_s": t3 - t2, "total_s": t3 - t0, "options": options,
                "device": jax.devices()[0].device_kind}
         if a.run and v not in PHYSICS:
-            if "state" not in states:
+            if state is None:
                 t = time.perf_counter()
-                states["state"] = jax.block_until_ready(jax.jit(gpim.init)(jax.random.PRNGKey(0)))
+                state = jax.block_until_ready(jax.jit(gpim.init)(jax.random.PRNGKey(0)))
                 row["init_s"] = time.perf_counter() - t
             calls = []
             for _ in range(4):
                 t = time.perf_counter()
-                jax.block_until_ready(compiled(states["state"]))
+                jax.block_until_ready(compiled(state))
                 calls.append(time.perf_counter() - t)
             row["calls_s"] = calls
             row["steady_call_s"] = min(calls[1:])
